@@ -184,6 +184,9 @@ class Checkpointer:
         path = write_checkpoint(sim, self.folder, self.keep, self.handler_state(sim), self.meta, self.clock())
         self.written.append(path)
         self.last_step, self.last_wall = sim.step_index, self.clock()
+        # A run restarted from this file starts with a fresh preconditioner; so does
+        # this one, or the two would differ in the last bits (module ppe).
+        sim.ppe.force_setup()
 
 
 # --------------------------------------------------------------------------------------

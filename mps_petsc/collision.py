@@ -23,13 +23,18 @@ from .neighbours import Pairs
 from .particles import FLUID
 
 
-def collide(pairs: Pairs, velocity: np.ndarray, kind: np.ndarray, l0: float, distance: float,
-            restitution: float) -> np.ndarray:
-    """Velocity change Δu_i of every owned particle (zero for non-fluid rows)."""
-    close = (pairs.r < distance * l0) & (kind[pairs.i] == FLUID)
-    if not close.any():
-        return np.zeros((pairs.n_own, 2))
-    p = pairs.subset(close)
+def close_pairs(pairs: Pairs, kind: np.ndarray, l0: float, distance: float) -> Pairs:
+    """The pairs a collision can act on: fluid i, r_ij < distance·l0 (a small list,
+    taken early so the full pair list can be freed before the collision runs)."""
+    return pairs.subset((pairs.r < distance * l0) & (kind[pairs.i] == FLUID))
+
+
+def collide(close: Pairs, velocity: np.ndarray, kind: np.ndarray, restitution: float) -> np.ndarray:
+    """Velocity change Δu_i of every owned particle (zero for non-fluid rows), over the
+    pairs of :func:`close_pairs`."""
+    if not len(close.i):
+        return np.zeros((close.n_own, 2))
+    p = close
     e = p.dx / p.r[:, None]
     vn = ((velocity[p.i] - velocity[p.j]) * e).sum(axis=1)
     share = np.where(kind[p.j] == FLUID, 0.5, 1.0)

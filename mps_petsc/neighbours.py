@@ -1,13 +1,16 @@
 """Neighbour search (thesis §3.1 step 3) and the pair list every MPS operator sums over.
 
-The thesis uses linked cells; we use scipy's k-d tree (compiled, O(N log N)), which
-returns the same pairs. The list is built at r^k with the cut-off r_e + skin, so it
-stays complete at the predicted positions r* as long as no particle moved more than
-skin/2 (checked by :meth:`PairList.check_skin`).
+Linked cells as in the thesis (compiled, :func:`mps_petsc.kernels.candidate_pairs`).
+The candidate list is built with the cut-off r_e + skin and stays complete at any
+later positions as long as no particle moved more than skin/2 since the build
+(Verlet's list, Allen & Tildesley 1987, §5.3): the step reuses it until that bound
+would be passed (:meth:`PairList.stale`), and checks it at r* (:meth:`PairList.max_displacement`).
 
 A pair (i, j) has i owned and j owned or ghost; both directions of an owned-owned
-pair are present. Pairs are grouped by i, so per-particle reductions can use
-``np.add.reduceat``-style segment sums as well as ``np.bincount``.
+pair are present. Pairs are grouped by i, j ascending within a group (a canonical
+order: the same positions in the same particle order give the same sums bit for bit,
+however old the candidate list), so per-particle reductions can use segment sums as
+well as ``np.bincount``.
 """
 
 from __future__ import annotations
@@ -15,7 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
+
+from . import kernels
 
 
 @dataclass
@@ -33,60 +37,71 @@ class Pairs:
     n_own: int
 
     def subset(self, mask: np.ndarray) -> "Pairs":
-        return Pairs(self.i[mask], self.j[mask], self.dx[mask], self.r[mask], self.w[mask], self.n_own)
+        """The pairs where ``mask`` holds (one compiled pass over the five arrays)."""
+        none = np.zeros(0, np.bool_)
+        return Pairs(*kernels.compress(np.ascontiguousarray(mask, dtype=np.bool_), none, none, self.i,
+                                       self.j, self.dx, self.r, self.w), self.n_own)
+
+    def where(self, flag_i: np.ndarray, flag_j: np.ndarray) -> "Pairs":
+        """The pairs with flag_i[i] and flag_j[j] (= ``subset(flag_i[i] & flag_j[j])``
+        without the two gathers)."""
+        return Pairs(*kernels.compress(np.zeros(0, np.bool_), np.ascontiguousarray(flag_i, dtype=np.bool_),
+                                       np.ascontiguousarray(flag_j, dtype=np.bool_), self.i, self.j,
+                                       self.dx, self.r, self.w), self.n_own)
+
+    def narrow(self, flag_i: np.ndarray, flag_j: np.ndarray) -> "Pairs":
+        """:meth:`where` done in place: the kept pairs move to the front of this list's
+        own arrays and the result is views of them. This list is used up (its arrays
+        are dropped, so a later use fails loudly); the point is the memory of one list
+        instead of two."""
+        q = kernels.compress_in_place(np.ascontiguousarray(flag_i, dtype=np.bool_),
+                                      np.ascontiguousarray(flag_j, dtype=np.bool_),
+                                      self.i, self.j, self.dx, self.r, self.w)
+        out = Pairs(self.i[:q], self.j[:q], self.dx[:q], self.r[:q], self.w[:q], self.n_own)
+        self.i = self.j = self.dx = self.r = self.w = None
+        return out
 
     def sum_i(self, values: np.ndarray) -> np.ndarray:
         """Σ_j values_ij for every owned i (rows of a 2-column array summed per column)."""
+        values = np.ascontiguousarray(values, dtype=np.float64)
         if values.ndim == 1:
-            return np.bincount(self.i, weights=values, minlength=self.n_own)
-        return np.stack([np.bincount(self.i, weights=values[:, c], minlength=self.n_own)
-                         for c in range(values.shape[1])], axis=1)
+            return kernels.sum_rows(self.i, values, self.n_own)
+        return kernels.sum_rows_2(self.i, values, self.n_own)
+
+    def count_i(self, flag: np.ndarray | None = None) -> np.ndarray:
+        """Number of pairs of every owned i (whose j has ``flag[j]``, if given)."""
+        flag = np.zeros(0, np.bool_) if flag is None else np.ascontiguousarray(flag, dtype=np.bool_)
+        return kernels.count_rows(self.i, self.j, flag, self.n_own)
 
     def min_i(self, values: np.ndarray, start: np.ndarray) -> np.ndarray:
         """min(start_i, min_j values_ij) for every owned i."""
-        out = np.array(start[: self.n_own], dtype=np.float64, copy=True)
-        if len(self.i):
-            heads = np.concatenate([[0], np.nonzero(np.diff(self.i))[0] + 1])
-            seg = np.minimum.reduceat(values, heads)
-            rows = self.i[heads]
-            out[rows] = np.minimum(out[rows], seg)
-        return out
+        return kernels.min_rows(self.i, np.ascontiguousarray(values, dtype=np.float64),
+                                np.array(start[: self.n_own], dtype=np.float64))
 
 
 class PairList:
-    """Candidate pairs within r_e + skin, built once per step at r^k."""
+    """Candidate pairs within ``cutoff`` = r_e + skin, as CSR rows (``indptr``, ``j``),
+    built at ``position`` (kept as ``reference`` for the displacement test)."""
 
     def __init__(self, position: np.ndarray, n_own: int, cutoff: float):
         self.n_own, self.cutoff = n_own, cutoff
+        self.n_local = len(position)
         self.reference = position.copy()
-        if len(position) < 2 or n_own == 0:
-            self.i = self.j = np.zeros(0, np.int64)
-            return
-        tree = cKDTree(position)
-        ab = tree.query_pairs(cutoff, output_type="ndarray").astype(np.int64)
-        a, b = ab[:, 0], ab[:, 1]
-        # Keep both directions for owned rows; ghost-ghost pairs are dropped.
-        fa, fb = a < n_own, b < n_own
-        i = np.concatenate([a[fa], b[fb]])
-        j = np.concatenate([b[fa], a[fb]])
-        # Grouped by i (what the segment reductions need), in the tree's order within a
-        # group: a stable sort of i alone, 2-2.5x cheaper than sorting the key (i, j)
-        # (measured at 1.3e6 pairs: 0.11-0.16 s against 0.3 s).
-        order = np.argsort(i, kind="stable")
-        self.i, self.j = i[order], j[order]
+        self.indptr, self.j = kernels.candidate_pairs(np.ascontiguousarray(position, dtype=np.float64),
+                                                      n_own, cutoff)
+
+    @property
+    def i(self) -> np.ndarray:
+        """Row of each candidate pair (tests and checks; the kernels read ``indptr``)."""
+        return np.repeat(np.arange(self.n_own, dtype=kernels.INDEX), np.diff(self.indptr))
 
     def max_displacement(self, position: np.ndarray) -> float:
-        """Largest distance any particle (owned or ghost) moved since the build."""
+        """Largest distance any local particle (owned or ghost) moved since the build."""
         if len(position) == 0:
             return 0.0
         return float(np.sqrt(((position - self.reference) ** 2).sum(axis=1).max()))
 
     def at(self, position: np.ndarray, re: float) -> Pairs:
         """Pair geometry at ``position`` (same particle order as the build), r < r_e only."""
-        dx = position[self.j] - position[self.i]
-        r = np.sqrt(dx[:, 0] ** 2 + dx[:, 1] ** 2)
-        keep = (r < re) & (r > 0.0)
-        dx, r = dx[keep], r[keep]
-        from .operators import weight
-
-        return Pairs(self.i[keep], self.j[keep], dx, r, weight(r, re), self.n_own)
+        return Pairs(*kernels.pairs_within(np.ascontiguousarray(position, dtype=np.float64),
+                                           self.indptr, self.j, re), self.n_own)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels
 from .neighbours import Pairs
 
 DIM = 2
@@ -72,16 +73,13 @@ def pnd(pairs: Pairs) -> np.ndarray:
 def pnd_rate(pairs: Pairs, u: np.ndarray, re: float) -> np.ndarray:
     """Dn/Dt (eqs. 2.27–2.29 with the cube the print dropped):
     Σ_j w′(r_ij) (r_ij⃗·u_ij)/r_ij = −Σ_j (r_e/r_ij³)(r_ij⃗·u_ij)."""
-    uij = u[pairs.j] - u[pairs.i]
-    dot = (pairs.dx * uij).sum(axis=1)
-    return pairs.sum_i(-re / pairs.r**3 * dot)
+    return -re * kernels.pair_rate(pairs.i, pairs.j, pairs.dx, pairs.r, np.ascontiguousarray(u), pairs.n_own)
 
 
 def divergence(pairs: Pairs, u: np.ndarray, ref: Reference) -> np.ndarray:
     """∇·u_i = (d/n0) Σ_j (u_ij · r_ij⃗)/r_ij² w_ij (used by eq. 2.33)."""
-    uij = u[pairs.j] - u[pairs.i]
-    dot = (pairs.dx * uij).sum(axis=1)
-    return DIM / ref.n0 * pairs.sum_i(dot / pairs.r**2 * pairs.w)
+    return DIM / ref.n0 * kernels.pair_divergence(pairs.i, pairs.j, pairs.dx, pairs.r, pairs.w,
+                                                  np.ascontiguousarray(u), pairs.n_own)
 
 
 # --------------------------------------------------------------------------------------
@@ -97,7 +95,8 @@ def divergence(pairs: Pairs, u: np.ndarray, ref: Reference) -> np.ndarray:
 def _pair_gradient(pairs: Pairs, coef: np.ndarray, ref: Reference, select=None) -> np.ndarray:
     if select is not None:
         coef = coef * select
-    return DIM / ref.n0 * pairs.sum_i((coef * pairs.w / pairs.r**2)[:, None] * pairs.dx)
+    return DIM / ref.n0 * kernels.sum_gradient(pairs.i, np.ascontiguousarray(coef, dtype=np.float64), pairs.w,
+                                               pairs.r, pairs.dx, pairs.n_own)
 
 
 def gradient_original(pairs: Pairs, phi, phi_min, ref: Reference, select=None) -> np.ndarray:
@@ -219,7 +218,6 @@ IMPLICIT_VISCOSITIES = ("implicit",)
 
 def apply_laplacian(pairs: Pairs, coef: np.ndarray, phi: np.ndarray) -> np.ndarray:
     """Σ_j a_ij (φ_j − φ_i) for a scalar (n,) or vector (n, 2) field."""
-    diff = phi[pairs.j] - phi[pairs.i]
-    if diff.ndim == 1:
-        return pairs.sum_i(coef * diff)
-    return pairs.sum_i(coef[:, None] * diff)
+    if phi.ndim == 1:
+        return pairs.sum_i(coef * (phi[pairs.j] - phi[pairs.i]))
+    return kernels.laplacian_vector(pairs.i, pairs.j, coef, np.ascontiguousarray(phi), pairs.n_own)

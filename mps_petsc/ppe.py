@@ -21,6 +21,17 @@ pressure of zero mean over the PPE unknowns (:meth:`PressureSolver.solve`).
 
 Options: the KSP has the prefix ``ppe_``. Code defaults < the case's ``solver:`` <
 the command line, which is already in the options database when this runs.
+
+Preconditioner reuse: ``-ppe_pc_setup_every K`` (mps_petsc's own option, in the same
+database, so ``solver: {pc_setup_every: K}`` in a case sets it too) builds the AMG
+hierarchy on every K-th step only and preconditions the steps between with it. The
+matrix of one step differs from the last by the particles' small moves, so the old
+hierarchy is still a good, symmetric positive definite preconditioner for CG: the
+answer is the same to the KSP tolerance, only the iteration count can change. A
+fresh set-up is forced whenever any rank's number of rows changed (a stale PC cannot
+take a matrix of another size), when the null space comes or goes, and after a
+checkpoint (:meth:`PressureSolver.force_setup`), so that a restarted run repeats the
+original bit for bit.
 """
 
 from __future__ import annotations
@@ -28,6 +39,7 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
+from . import kernels
 from .neighbours import Pairs
 
 
@@ -94,6 +106,24 @@ class PressureSolver:
         self.ksp = self._new_ksp()
         self.last_iterations = 0
         self.last_reason = 0
+        self.last_setup = True  # whether the last solve built its preconditioner
+        self.setup_every = max(1, PETSc.Options().getInt(self.prefix + "pc_setup_every", 1))
+        self._age = None  # solves since the last set-up; None: set up at the next one
+        self._layout = None  # (row ranges of all ranks, singular) at the last set-up
+
+    def force_setup(self) -> None:
+        """Build the preconditioner afresh at the next solve."""
+        self._age = None
+
+    def _setup_due(self, A: "PETSc.Mat", singular: bool) -> bool:
+        """Same answer on every rank: the ownership ranges of all ranks are known
+        everywhere, and age and flags change alike."""
+        layout = (tuple(A.getOwnershipRanges()), singular)
+        due = self._age is None or self._age >= self.setup_every or layout != self._layout
+        if due:
+            self._age, self._layout = 0, layout
+        self._age += 1
+        return due
 
     def _new_ksp(self, singular: bool = False) -> "PETSc.KSP":
         ksp = PETSc.KSP().create(comm=self.comm)
@@ -128,7 +158,10 @@ class PressureSolver:
         return f"{self.ksp.getType()}+{self.ksp.getPC().getType()}"
 
     def solve(self, system: "LinearSystem", guess: np.ndarray) -> np.ndarray:
+        """P from ``system``; its CSR arrays are released once PETSc holds its copy
+        (memory: they would otherwise sit beside the matrix and the AMG hierarchy)."""
         A = system.matrix(self.comm)
+        system.release()
         b = A.createVecRight()
         x = A.createVecRight()
         b.setArray(system.rhs)
@@ -152,13 +185,17 @@ class PressureSolver:
             nullspace = PETSc.NullSpace().create(constant=True, comm=self.comm)
             A.setNullSpace(nullspace)
             nullspace.remove(b)
-        # The matrix changes size and pattern every step (particles move, and a local
-        # size may change on one rank only). A KSP cannot take operators of another
-        # size, and KSPReset does not reach GAMG's inner coarse solvers, so each step
-        # gets a fresh KSP from the options (on every rank: a collective call). The
-        # preconditioner is set up anew each step in any case.
-        self.ksp.destroy()
-        self.ksp = self._new_ksp(singular=nullspace is not None)
+        # The matrix changes pattern every step and may change size (particles move,
+        # and a local size may change on one rank only). A KSP cannot take operators
+        # of another size, and KSPReset does not reach GAMG's inner coarse solvers, so
+        # a set-up step gets a fresh KSP from the options (on every rank: a collective
+        # call); the steps between keep the KSP and its preconditioner.
+        self.last_setup = self._setup_due(A, nullspace is not None)
+        if self.last_setup:
+            self.ksp.destroy()
+            self.ksp = self._new_ksp(singular=nullspace is not None)
+        else:
+            self.ksp.getPC().setReusePreconditioner(True)
         self.ksp.setOperators(A)
         self.ksp.solve(b, x)
         self.last_iterations = self.ksp.getIterationNumber()
@@ -196,6 +233,10 @@ class CSRRows:
         A.assemble()
         return A
 
+    def release(self) -> None:
+        """Drop the CSR arrays (after :meth:`matrix`); ``rhs`` stays."""
+        self.indptr = self.cols = self.vals = None
+
     def to_scipy(self):
         """This rank's rows as a scipy CSR matrix (tests and diagnostics)."""
         from scipy.sparse import csr_matrix
@@ -222,29 +263,12 @@ def assemble(pairs: Pairs, coef: np.ndarray, source: np.ndarray, unknown: np.nda
     """
     n_own = pairs.n_own
     own_rows = np.nonzero(unknown[:n_own])[0]
-    local_of = np.full(n_own, -1, np.int64)
-    local_of[own_rows] = np.arange(own_rows.size)
     dir_own = dirichlet[own_rows]
-
-    diag = np.bincount(pairs.i, weights=coef, minlength=n_own)[own_rows]
-
-    # Off-diagonal entries: i a non-Dirichlet row, j a non-Dirichlet unknown. The
-    # caller makes a row with no pressure-carrying neighbour Dirichlet (diag = 0).
-    keep = (local_of[pairs.i] >= 0) & ~dirichlet[pairs.i] & unknown[pairs.j] & ~dirichlet[pairs.j]
-    r_off = local_of[pairs.i[keep]]
-    c_off = row[pairs.j[keep]]
-    v_off = -coef[keep]
-
-    nrows = own_rows.size
-    r_diag = np.arange(nrows)
-    c_diag = row[own_rows]
-    v_diag = np.where(dir_own, diagonal, diag)
-
-    r = np.concatenate([r_diag, r_off])
-    c = np.concatenate([c_diag, c_off]).astype(PETSc.IntType)
-    v = np.concatenate([v_diag, v_off])
-    order = np.argsort(r * np.int64(n_global) + c)  # rows, then sorted columns within a row
-    r, c, v = r[order], c[order], v[order]
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(r, minlength=nrows))]).astype(PETSc.IntType)
+    # Rows in one compiled pass over the pairs (grouped by i): the diagonal Σ_j a_ij,
+    # and −a_ij for each non-Dirichlet unknown j of a non-Dirichlet row i, columns
+    # ascending. The caller makes a row with no pressure-carrying neighbour Dirichlet.
+    indptr, c, v = kernels.ppe_rows(pairs.i, pairs.j, coef, n_own, own_rows, dirichlet, unknown,
+                                    row, diagonal)
+    indptr, c = indptr.astype(PETSc.IntType, copy=False), c.astype(PETSc.IntType, copy=False)
     rhs = np.where(dir_own, 0.0, -source[own_rows])
     return LinearSystem(indptr, c, v, rhs, dir_own, n_global)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import operators as ops
-from .collision import collide
+from .collision import close_pairs, collide
 from .decomposition import Halo, migrate
 from .events import phase
 from .neighbours import PairList
@@ -105,7 +105,9 @@ def advance(sim) -> StepInfo:
     # ---- 5. prediction: viscosity and gravity -------------------------------------------
     with phase("mps:explicit"):
         u = ps["velocity"]
-        visc_pairs = pairs_k.subset(carries_p[pairs_k.j])
+        # Viscous partners: those that carry a pressure (not dummies). n^k and (Dn/Dt)^k
+        # above were the last uses of the full r^k list, so it is narrowed in place.
+        visc_pairs = pairs_k.narrow(np.ones(n_own, bool), carries_p)
         nu = sim.case["physics"]["viscosity"]
         gravity = np.asarray(sim.case["physics"]["gravity"])
         implicit = sim.visc_solver is not None and nu > 0
@@ -129,7 +131,7 @@ def advance(sim) -> StepInfo:
             sim.body_force.viscous[:] = 0.0
             if nu > 0:
                 # The body's share of ν∇²u_i, at u^k (explicit) or u*_i (implicit).
-                share = visc_pairs.subset(body[visc_pairs.j] & fluid[visc_pairs.i])
+                share = visc_pairs.where(fluid, body)
                 u_i = u_star[share.i] if implicit else u[share.i]
                 a_body = nu * share.sum_i(sim.viscosity(share, ref)[:, None] * (u[share.j] - u_i))
                 sim.body_force.viscous[:] = -rho * ref.l0**2 * a_body.sum(axis=0)
@@ -139,6 +141,7 @@ def advance(sim) -> StepInfo:
         if moving is not None:
             ps["position"][:n_own][moving] += dt * u_star[moving]
         sim.number_rows(ps, carries_p)
+    del visc_pairs  # memory: the r^k pairs are done with; free them before the r* list
     halo.refresh(ps, ["position", "velocity", "ppe_row"])  # r*, u* and PPE rows of ghosts
 
     with phase("mps:neighbours"):
@@ -152,37 +155,42 @@ def advance(sim) -> StepInfo:
                 f"(velocity blow-up or Δt too large; particle ids {far})",
                 quantity="particle displacement beyond the skin")
         pairs_s = plist.at(ps["position"], ref.re)
+        del plist  # memory: the candidates are rebuilt next step
 
     # ---- 6. PPE at r*: free surface, source, matrix, solve -------------------------------
     with phase("mps:pnd"):
         n_star = ops.pnd(pairs_s)
-        ppe_pairs = pairs_s.subset(carries_p[pairs_s.i] & carries_p[pairs_s.j])
+        info.fluid_neighbours = pairs_s.count_i(kind == FLUID).astype(np.float64)
+        # (Dn/Dt)* over all pairs, dummies included, as n* (the rate of the same n).
+        dndt = ops.pnd_rate(pairs_s, ps["velocity"], ref.re) if src.needs_dndt else None
+        close = None if sim.collision is None else close_pairs(pairs_s, kind, ref.l0, sim.collision["distance"])
+        # The rest of the step needs only the pairs among pressure-carrying particles:
+        # the full r* list is narrowed to them in place (one list in memory, not two).
+        ppe_pairs = pairs_s.narrow(carries_p, carries_p)
+        del pairs_s
         lap = sim.laplacian(ppe_pairs, ref)
-        isolated = np.bincount(ppe_pairs.i, weights=lap, minlength=n_own) <= 0.0
+        isolated = ppe_pairs.sum_i(lap) <= 0.0
         # Surface: n* < β n0 (eq. 2.25), or (fluid only) fewer pressure-carrying
         # neighbours than min_neighbours·N0. The second test catches small groups (splashes, particles
         # pushed into the dummy layers) whose pnd passes β n0 because they sit close to
         # each other or to dummies: such a group is a block of the PPE with zero row
         # sums and no Dirichlet row, which makes the matrix singular. Walls are left out:
         # a wall corner has few pressure-carrying neighbours but a full pnd.
-        count = np.bincount(ppe_pairs.i, minlength=n_own)
+        count = ppe_pairs.count_i()
         free_surface = (n_star < sim.beta * ref.n0) | (fluid & (count < sim.min_neighbours * ref.count0))
         ps["free_surface"][:n_own] = free_surface & carries_p[:n_own]
         ps["dirichlet"] = (free_surface | isolated) & carries_p[:n_own]
-        info.fluid_neighbours = np.bincount(pairs_s.i, weights=(kind[pairs_s.j] == FLUID).astype(float),
-                                            minlength=n_own)
         info.max_pnd_ratio = float(n_star[fluid].max() / ref.n0) if fluid.any() else 0.0
     halo.refresh(ps, ["dirichlet"])  # the columns of Dirichlet neighbours are eliminated
 
     with phase("mps:assembly"):
-        # (Dn/Dt)* over all pairs, dummies included, as n* (the rate of the same n).
-        dndt = ops.pnd_rate(pairs_s, ps["velocity"], ref.re) if src.needs_dndt else None
         div = ops.divergence(ppe_pairs, ps["velocity"], ref) if src.needs_div else None
         hist = src.needs_n_history
         state = SourceState(n_star=n_star, dndt_star=dndt, n0=ref.n0, dt=dt, density=rho,
                             n_k=n_k if hist else None, n_prev=n_prev if hist else None,
                             dndt_k=dndt_k, div_star=div, ns0=ref.ns0)
         source = sim.source.rhs(state)
+        del state, dndt, div
         system = assemble(ppe_pairs, lap, source, carries_p, ps["dirichlet"], ps["ppe_row"],
                           sim.n_rows_global, diagonal=2.0 * ops.DIM / ref.lam)
     with phase("mps:solve"):
@@ -198,7 +206,9 @@ def advance(sim) -> StepInfo:
 
     # ---- 7. pressure gradient ---------------------------------------------------------
     with phase("mps:correction"):
-        grad_pairs = pairs_s.subset(fluid[pairs_s.i] & carries_p[pairs_s.j])
+        # The gradient is wanted on fluid rows only, over pressure-carrying partners:
+        # those rows of ppe_pairs (the wall rows it also computes are not used).
+        grad_pairs = ppe_pairs
         p_all = ps["pressure"]
         p_min = p_all.copy()
         # φ̂_i = min of P over i and its pressure-carrying neighbours, for every owned
@@ -234,7 +244,7 @@ def advance(sim) -> StepInfo:
     if sim.collision is not None:
         halo.refresh(ps, ["velocity"])  # u^{k+1} of ghosts for the collision test
         with phase("mps:correction"):
-            du = collide(pairs_s, ps["velocity"], kind, ref.l0, **sim.collision)
+            du = collide(close, ps["velocity"], kind, sim.collision["restitution"])
             ps["velocity"][:n_own] += du
             ps["position"][:n_own] += dt * du
     with phase("mps:correction"):

@@ -19,7 +19,7 @@ SYS_PY=/usr/bin/python3
 PACKAGES=(
     python3-petsc4py-real python3-mpi4py python3-h5py-mpi openmpi-bin python3-venv
     python3-yaml python3-scipy python3-matplotlib python3-pytest python3-numpy
-    python3-setuptools
+    python3-setuptools python3-numba
 )
 
 say() { echo "setup.sh: $*"; }

@@ -33,7 +33,9 @@ real_assemble = ppe.assemble
 
 def capture(*args, **kw):
     system = real_assemble(*args, **kw)
-    captured["system"] = system
+    # A copy: the solver releases the system's CSR arrays once PETSc has the matrix.
+    captured["system"] = ppe.LinearSystem(system.indptr.copy(), system.cols.copy(), system.vals.copy(),
+                                          system.rhs.copy(), system.dirichlet_row.copy(), system.n_global)
     return system
 
 

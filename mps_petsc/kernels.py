@@ -1,0 +1,329 @@
+"""Compiled loops over particles and pairs (numba), the only module that uses numba.
+
+The MPS operators themselves stay array expressions over the pair list
+(:mod:`mps_petsc.operators`); what is here are the few passes whose numpy form makes
+several temporaries of the pair list's length or sorts it: building the candidate
+pairs with a cell list, cutting them to r < r_e with the weight, compressing a pair
+list by a mask, summing pair terms per particle, and writing the PPE's CSR rows.
+Each kernel works on rows grouped by i (CSR order), which is what keeps them single
+passes without scatter.
+
+``cache=True`` keeps the machine code under ``mps_petsc/__pycache__`` so only the
+first run on a machine pays the compilation (a few seconds).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+INDEX = np.int32  # particle indices in pair lists: half the memory of int64
+
+
+@njit(cache=True)
+def _cells(position, cutoff):
+    """Counting sort of the particles into square cells of side >= ``cutoff``.
+
+    Returns (order, start, x0, y0, h, nx, ny): particles of cell c are
+    order[start[c]:start[c+1]], cell c = cx*ny + cy. The cell side grows where the
+    bounding box would need more than 4 cells per particle, so a few far-flung
+    particles cannot make the grid huge (a wider cell only adds candidates)."""
+    n = position.shape[0]
+    x0, y0 = position[0, 0], position[0, 1]
+    x1, y1 = x0, y0
+    for k in range(n):
+        x, y = position[k, 0], position[k, 1]
+        x0, x1 = min(x0, x), max(x1, x)
+        y0, y1 = min(y0, y), max(y1, y)
+    h = cutoff
+    while ((x1 - x0) / h + 1.0) * ((y1 - y0) / h + 1.0) > 4.0 * n + 64.0:
+        h *= 2.0
+    nx = int((x1 - x0) / h) + 1
+    ny = int((y1 - y0) / h) + 1
+    cell = np.empty(n, np.int64)
+    start = np.zeros(nx * ny + 1, np.int64)
+    for k in range(n):
+        c = int((position[k, 0] - x0) / h) * ny + int((position[k, 1] - y0) / h)
+        cell[k] = c
+        start[c + 1] += 1
+    for c in range(nx * ny):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, np.int64)
+    for k in range(n):  # stable: particles of a cell in index order
+        order[fill[cell[k]]] = k
+        fill[cell[k]] += 1
+    return order, start, x0, y0, h, nx, ny
+
+
+@njit(cache=True)
+def candidate_pairs(position, n_own, cutoff):
+    """Candidate pairs within ``cutoff``: CSR rows (indptr, j) for each owned i
+    (0 <= i < n_own) over all local particles j != i (owned or ghost), j ascending
+    in each row. Both directions of an owned-owned pair are present; ghost rows are
+    not built. Linked cells as in the thesis (§3.1 step 3), O(N), one pass: the
+    buffer is sized by the particles of the 3x3 cells around each row, a bound."""
+    indptr = np.zeros(n_own + 1, np.int64)
+    if n_own == 0 or position.shape[0] < 2:
+        return indptr, np.zeros(0, INDEX)
+    order, start, x0, y0, h, nx, ny = _cells(position, cutoff)
+    bound = 0
+    for i in range(n_own):
+        cx = int((position[i, 0] - x0) / h)
+        cy = int((position[i, 1] - y0) / h)
+        for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
+            c0 = ax * ny
+            bound += start[c0 + min(cy + 2, ny)] - start[c0 + max(cy - 1, 0)]
+    cols = np.empty(bound, INDEX)
+    c2 = cutoff * cutoff
+    q = 0
+    for i in range(n_own):
+        xi, yi = position[i, 0], position[i, 1]
+        cx = int((xi - x0) / h)
+        cy = int((yi - y0) / h)
+        row0 = q
+        for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
+            c0 = ax * ny
+            # the cells (ax, cy-1..cy+1) are contiguous in ``order``
+            for s in range(start[c0 + max(cy - 1, 0)], start[c0 + min(cy + 2, ny)]):
+                k = order[s]
+                dx = position[k, 0] - xi
+                dy = position[k, 1] - yi
+                if dx * dx + dy * dy < c2 and k != i:
+                    cols[q] = k
+                    q += 1
+        # canonical order, j ascending within a row (insertion sort: ~20 per row,
+        # mostly in order already since cells are visited by increasing x)
+        for p in range(row0 + 1, q):
+            v = cols[p]
+            t = p - 1
+            while t >= row0 and cols[t] > v:
+                cols[t + 1] = cols[t]
+                t -= 1
+            cols[t + 1] = v
+        indptr[i + 1] = q
+    return indptr, cols[:q].copy()
+
+
+@njit(cache=True)
+def pairs_within(position, indptr, cand, re):
+    """The candidate pairs with 0 < r_ij < r_e at ``position``, in candidate order:
+    (i, j, dx, r, w) with dx = r_j − r_i, r = |dx| and the weight w = r_e/r − 1
+    (thesis eq. 2.18)."""
+    n_own = indptr.shape[0] - 1
+    re2 = re * re
+    keep = np.zeros(cand.shape[0], np.bool_)
+    m = 0
+    for i in range(n_own):
+        xi, yi = position[i, 0], position[i, 1]
+        for s in range(indptr[i], indptr[i + 1]):
+            k = cand[s]
+            dx = position[k, 0] - xi
+            dy = position[k, 1] - yi
+            d2 = dx * dx + dy * dy
+            if d2 < re2 and d2 > 0.0:
+                keep[s] = True
+                m += 1
+    pi = np.empty(m, INDEX)
+    pj = np.empty(m, INDEX)
+    pdx = np.empty((m, 2))
+    pr = np.empty(m)
+    pw = np.empty(m)
+    q = 0
+    for i in range(n_own):
+        xi, yi = position[i, 0], position[i, 1]
+        for s in range(indptr[i], indptr[i + 1]):
+            if keep[s]:
+                k = cand[s]
+                dx = position[k, 0] - xi
+                dy = position[k, 1] - yi
+                r = np.sqrt(dx * dx + dy * dy)
+                pi[q], pj[q] = i, k
+                pdx[q, 0], pdx[q, 1] = dx, dy
+                pr[q] = r
+                pw[q] = re / r - 1.0
+                q += 1
+    return pi, pj, pdx, pr, pw
+
+
+@njit(cache=True)
+def compress(mask, flag_i, flag_j, i, j, dx, r, w):
+    """The pairs where ``mask`` holds (``mask`` empty: where flag_i[i] and flag_j[j]
+    hold), all five arrays in one pass."""
+    n = i.shape[0]
+    by_flags = mask.shape[0] == 0
+    keep = np.empty(n, np.bool_)
+    m = 0
+    for s in range(n):
+        k = (flag_i[i[s]] and flag_j[j[s]]) if by_flags else mask[s]
+        keep[s] = k
+        if k:
+            m += 1
+    oi = np.empty(m, i.dtype)
+    oj = np.empty(m, j.dtype)
+    odx = np.empty((m, 2))
+    o_r = np.empty(m)
+    ow = np.empty(m)
+    q = 0
+    for s in range(n):
+        if keep[s]:
+            oi[q], oj[q] = i[s], j[s]
+            odx[q, 0], odx[q, 1] = dx[s, 0], dx[s, 1]
+            o_r[q], ow[q] = r[s], w[s]
+            q += 1
+    return oi, oj, odx, o_r, ow
+
+
+@njit(cache=True)
+def compress_in_place(flag_i, flag_j, i, j, dx, r, w):
+    """Move the pairs with flag_i[i] and flag_j[j] to the front of the same arrays
+    (order kept) and return how many there are: a subset without a second copy."""
+    q = 0
+    for s in range(i.shape[0]):
+        if flag_i[i[s]] and flag_j[j[s]]:
+            if q != s:
+                i[q], j[q] = i[s], j[s]
+                dx[q, 0], dx[q, 1] = dx[s, 0], dx[s, 1]
+                r[q], w[q] = r[s], w[s]
+            q += 1
+    return q
+
+
+@njit(cache=True)
+def pair_rate(i, j, dx, r, u, n_own):
+    """Σ_j (r_ij⃗·u_ij) / r_ij³ per owned i, u_ij = u_j − u_i (the pair sum of Dn/Dt)."""
+    out = np.zeros(n_own)
+    for s in range(i.shape[0]):
+        a, b = i[s], j[s]
+        dot = dx[s, 0] * (u[b, 0] - u[a, 0]) + dx[s, 1] * (u[b, 1] - u[a, 1])
+        out[a] += dot / (r[s] * r[s] * r[s])
+    return out
+
+
+@njit(cache=True)
+def pair_divergence(i, j, dx, r, w, u, n_own):
+    """Σ_j (u_ij · r_ij⃗) w_ij / r_ij² per owned i."""
+    out = np.zeros(n_own)
+    for s in range(i.shape[0]):
+        a, b = i[s], j[s]
+        dot = dx[s, 0] * (u[b, 0] - u[a, 0]) + dx[s, 1] * (u[b, 1] - u[a, 1])
+        out[a] += dot * w[s] / (r[s] * r[s])
+    return out
+
+
+@njit(cache=True)
+def sum_gradient(i, coef, w, r, dx, n_own):
+    """Σ_j coef_ij w_ij r_ij⃗ / r_ij² per owned i (the form of every MPS gradient),
+    without the temporaries of the numpy expression."""
+    out = np.zeros((n_own, 2))
+    for s in range(i.shape[0]):
+        c = coef[s] * w[s] / (r[s] * r[s])
+        out[i[s], 0] += c * dx[s, 0]
+        out[i[s], 1] += c * dx[s, 1]
+    return out
+
+
+@njit(cache=True)
+def laplacian_vector(i, j, coef, phi, n_own):
+    """Σ_j a_ij (φ_j − φ_i) per owned i for a 2-component field φ."""
+    out = np.zeros((n_own, 2))
+    for s in range(i.shape[0]):
+        a, b = i[s], j[s]
+        out[a, 0] += coef[s] * (phi[b, 0] - phi[a, 0])
+        out[a, 1] += coef[s] * (phi[b, 1] - phi[a, 1])
+    return out
+
+
+@njit(cache=True)
+def ppe_rows(i, j, coef, n_own, own_rows, dirichlet, unknown, row, diagonal):
+    """CSR rows of −L (module :mod:`mps_petsc.ppe`): for each owned unknown, the
+    diagonal Σ_j a_ij (``diagonal`` on a Dirichlet row) and −a_ij at column row[j]
+    for each non-Dirichlet unknown j of a non-Dirichlet row; columns ascending.
+    Pairs must be grouped by i (CSR order)."""
+    nrows = own_rows.shape[0]
+    first = np.full(n_own + 1, -1, np.int64)  # pair range of each owned i
+    last = np.zeros(n_own, np.int64)
+    for s in range(i.shape[0]):
+        if first[i[s]] < 0:
+            first[i[s]] = s
+        last[i[s]] = s + 1
+    indptr = np.zeros(nrows + 1, np.int32)
+    for q in range(nrows):
+        a = own_rows[q]
+        count = 1
+        if not dirichlet[a] and first[a] >= 0:
+            for s in range(first[a], last[a]):
+                b = j[s]
+                if unknown[b] and not dirichlet[b]:
+                    count += 1
+        indptr[q + 1] = indptr[q] + count
+    cols = np.empty(indptr[nrows], np.int32)  # PETSc's IntType here (checked by the caller)
+    vals = np.empty(indptr[nrows])
+    for q in range(nrows):
+        a = own_rows[q]
+        at = indptr[q]
+        diag = 0.0
+        if first[a] >= 0:
+            for s in range(first[a], last[a]):
+                diag += coef[s]
+        cols[at] = row[a]
+        vals[at] = diagonal if dirichlet[a] else diag
+        k = at + 1
+        if not dirichlet[a] and first[a] >= 0:
+            for s in range(first[a], last[a]):
+                b = j[s]
+                if unknown[b] and not dirichlet[b]:
+                    cols[k] = row[b]
+                    vals[k] = -coef[s]
+                    k += 1
+        # insertion sort of the row by column (rows hold ~13 entries)
+        for p in range(at + 1, indptr[q + 1]):
+            c, v = cols[p], vals[p]
+            t = p - 1
+            while t >= at and cols[t] > c:
+                cols[t + 1], vals[t + 1] = cols[t], vals[t]
+                t -= 1
+            cols[t + 1], vals[t + 1] = c, v
+    return indptr, cols, vals
+
+
+@njit(cache=True)
+def sum_rows(i, values, n_own):
+    """Σ_j values_ij per owned i (np.bincount with weights, without its int64 copy
+    of the int32 indices)."""
+    out = np.zeros(n_own)
+    for s in range(i.shape[0]):
+        out[i[s]] += values[s]
+    return out
+
+
+@njit(cache=True)
+def sum_rows_2(i, values, n_own):
+    """Σ_j values_ij per owned i for (pairs, 2) values."""
+    out = np.zeros((n_own, 2))
+    for s in range(i.shape[0]):
+        out[i[s], 0] += values[s, 0]
+        out[i[s], 1] += values[s, 1]
+    return out
+
+
+@njit(cache=True)
+def count_rows(i, j, flag, n_own):
+    """Number of pairs per owned i whose j has ``flag[j]`` (all pairs if ``flag`` is
+    empty)."""
+    out = np.zeros(n_own, np.int64)
+    every = flag.shape[0] == 0
+    for s in range(i.shape[0]):
+        if every or flag[j[s]]:
+            out[i[s]] += 1
+    return out
+
+
+@njit(cache=True)
+def min_rows(i, values, start):
+    """min(start_i, min_j values_ij) per owned i (len(start) >= n_own rows)."""
+    out = start.copy()
+    for s in range(i.shape[0]):
+        if values[s] < out[i[s]]:
+            out[i[s]] = values[s]
+    return out
