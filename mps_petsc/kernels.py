@@ -75,6 +75,12 @@ def candidate_pairs(position, n_own, cutoff):
             c0 = ax * ny
             bound += start[c0 + min(cy + 2, ny)] - start[c0 + max(cy - 1, 0)]
     cols = np.empty(bound, INDEX)
+    # Positions in cell order: the inner loop below then reads memory in sequence.
+    sx = np.empty(order.shape[0])
+    sy = np.empty(order.shape[0])
+    for s in range(order.shape[0]):
+        sx[s] = position[order[s], 0]
+        sy[s] = position[order[s], 1]
     c2 = cutoff * cutoff
     q = 0
     for i in range(n_own):
@@ -86,12 +92,13 @@ def candidate_pairs(position, n_own, cutoff):
             c0 = ax * ny
             # the cells (ax, cy-1..cy+1) are contiguous in ``order``
             for s in range(start[c0 + max(cy - 1, 0)], start[c0 + min(cy + 2, ny)]):
-                k = order[s]
-                dx = position[k, 0] - xi
-                dy = position[k, 1] - yi
-                if dx * dx + dy * dy < c2 and k != i:
-                    cols[q] = k
-                    q += 1
+                dx = sx[s] - xi
+                dy = sy[s] - yi
+                if dx * dx + dy * dy < c2:
+                    k = order[s]
+                    if k != i:
+                        cols[q] = k
+                        q += 1
         # canonical order, j ascending within a row (insertion sort: ~20 per row,
         # mostly in order already since cells are visited by increasing x)
         for p in range(row0 + 1, q):
@@ -212,14 +219,17 @@ def pair_divergence(i, j, dx, r, w, u, n_own):
 
 
 @njit(cache=True)
-def sum_gradient(i, coef, w, r, dx, n_own):
-    """Σ_j coef_ij w_ij r_ij⃗ / r_ij² per owned i (the form of every MPS gradient),
-    without the temporaries of the numpy expression."""
+def sum_gradient(i, j, a, b, select, w, r, dx, n_own):
+    """Σ_j (a_j − b_i) w_ij r_ij⃗ / r_ij² per owned i, the form of every MPS gradient
+    (each variant picks its per-particle a and b), with the pair term kept only where
+    ``select`` holds (``select`` empty: every pair). One pass, no temporaries."""
     out = np.zeros((n_own, 2))
+    every = select.shape[0] == 0
     for s in range(i.shape[0]):
-        c = coef[s] * w[s] / (r[s] * r[s])
-        out[i[s], 0] += c * dx[s, 0]
-        out[i[s], 1] += c * dx[s, 1]
+        if every or select[s]:
+            c = (a[j[s]] - b[i[s]]) * w[s] / (r[s] * r[s])
+            out[i[s], 0] += c * dx[s, 0]
+            out[i[s], 1] += c * dx[s, 1]
     return out
 
 
@@ -235,13 +245,14 @@ def laplacian_vector(i, j, coef, phi, n_own):
 
 
 @njit(cache=True)
-def ppe_rows(i, j, coef, n_own, own_rows, dirichlet, unknown, row, diagonal):
-    """CSR rows of −L (module :mod:`mps_petsc.ppe`): for each owned unknown, the
-    diagonal Σ_j a_ij (``diagonal`` on a Dirichlet row) and −a_ij at column row[j]
-    for each non-Dirichlet unknown j of a non-Dirichlet row; columns ascending.
-    Pairs must be grouped by i (CSR order)."""
+def ppe_rows(i, j, coef, n_own, own_rows, row, column, dirichlet, diagonal):
+    """CSR rows of −L (module :mod:`mps_petsc.ppe`): for each owned unknown a (global
+    row row[a]), the diagonal Σ_j a_ij (``diagonal`` on a Dirichlet row) and −a_ij at
+    column[j] for each j with column[j] >= 0 (column = row for non-Dirichlet
+    unknowns, −1 otherwise) of a non-Dirichlet row; columns ascending. Pairs must be
+    grouped by i (CSR order)."""
     nrows = own_rows.shape[0]
-    first = np.full(n_own + 1, -1, np.int64)  # pair range of each owned i
+    first = np.full(n_own, -1, np.int64)  # pair range [first, last) of each owned i
     last = np.zeros(n_own, np.int64)
     for s in range(i.shape[0]):
         if first[i[s]] < 0:
@@ -253,8 +264,7 @@ def ppe_rows(i, j, coef, n_own, own_rows, dirichlet, unknown, row, diagonal):
         count = 1
         if not dirichlet[a] and first[a] >= 0:
             for s in range(first[a], last[a]):
-                b = j[s]
-                if unknown[b] and not dirichlet[b]:
+                if column[j[s]] >= 0:
                     count += 1
         indptr[q + 1] = indptr[q] + count
     cols = np.empty(indptr[nrows], np.int32)  # PETSc's IntType here (checked by the caller)
@@ -271,12 +281,12 @@ def ppe_rows(i, j, coef, n_own, own_rows, dirichlet, unknown, row, diagonal):
         k = at + 1
         if not dirichlet[a] and first[a] >= 0:
             for s in range(first[a], last[a]):
-                b = j[s]
-                if unknown[b] and not dirichlet[b]:
-                    cols[k] = row[b]
+                c = column[j[s]]
+                if c >= 0:
+                    cols[k] = c
                     vals[k] = -coef[s]
                     k += 1
-        # insertion sort of the row by column (rows hold ~13 entries)
+        # insertion sort of the row by column (rows hold ~13 entries, nearly sorted)
         for p in range(at + 1, indptr[q + 1]):
             c, v = cols[p], vals[p]
             t = p - 1

@@ -92,29 +92,38 @@ def divergence(pairs: Pairs, u: np.ndarray, ref: Reference) -> np.ndarray:
 # neighbours (a body's particles, for the drag). By linearity the shares of a
 # partition of the pairs add up to the full gradient.
 # --------------------------------------------------------------------------------------
-def _pair_gradient(pairs: Pairs, coef: np.ndarray, ref: Reference, select=None) -> np.ndarray:
-    if select is not None:
-        coef = coef * select
-    return DIM / ref.n0 * kernels.sum_gradient(pairs.i, np.ascontiguousarray(coef, dtype=np.float64), pairs.w,
-                                               pairs.r, pairs.dx, pairs.n_own)
+def _pair_sum(pairs: Pairs, a: np.ndarray, b: np.ndarray, select=None) -> np.ndarray:
+    """Σ_j (a_j − b_i)/r_ij² r_ij⃗ w_ij (one compiled pass, kernels.sum_gradient)."""
+    select = np.zeros(0, np.bool_) if select is None else np.ascontiguousarray(select, dtype=np.bool_)
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    return kernels.sum_gradient(pairs.i, pairs.j, a, b, select, pairs.w, pairs.r, pairs.dx, pairs.n_own)
+
+
+def _pair_gradient(pairs: Pairs, a: np.ndarray, b: np.ndarray, ref: Reference, select=None) -> np.ndarray:
+    """(d/n0) Σ_j (a_j − b_i)/r_ij² r_ij⃗ w_ij: every gradient below is this sum for
+    its own per-particle a and b."""
+    return DIM / ref.n0 * _pair_sum(pairs, a, b, select)
 
 
 def gradient_original(pairs: Pairs, phi, phi_min, ref: Reference, select=None) -> np.ndarray:
     """Original MPS gradient (eq. 2.21): (d/n0) Σ_j (φ_j − φ̂_i)/r_ij² r_ij⃗ w_ij."""
-    return _pair_gradient(pairs, phi[pairs.j] - phi_min[pairs.i], ref, select)
+    return _pair_gradient(pairs, phi, phi_min, ref, select)
 
 
 def gradient_cmps(pairs: Pairs, phi, phi_min, ref: Reference, select=None) -> np.ndarray:
     """CMPS gradient, Khayyer & Gotoh 2008 (eq. 2.26):
     (d/n0) Σ_j ((φ_i+φ_j) − (φ̂_i+φ̂_j))/r_ij² r_ij⃗ w_ij. The pair term is symmetric
-    in i and j while r_ij⃗ is antisymmetric, so pair forces cancel (momentum kept)."""
-    coef = (phi[pairs.i] + phi[pairs.j]) - (phi_min[pairs.i] + phi_min[pairs.j])
-    return _pair_gradient(pairs, coef, ref, select)
+    in i and j while r_ij⃗ is antisymmetric, so pair forces cancel (momentum kept).
+    As a_j − b_i: a = φ − φ̂, b = φ̂ − φ."""
+    excess = phi - phi_min
+    return _pair_gradient(pairs, excess, -excess, ref, select)
 
 
 def gradient_tanaka_masunaga(pairs: Pairs, phi, phi_min, ref: Reference, select=None) -> np.ndarray:
-    """Tanaka & Masunaga 2010 gradient (eq. 2.34): (d/n0) Σ_j (φ_i+φ_j)/r_ij² r_ij⃗ w_ij."""
-    return _pair_gradient(pairs, phi[pairs.i] + phi[pairs.j], ref, select)
+    """Tanaka & Masunaga 2010 gradient (eq. 2.34): (d/n0) Σ_j (φ_i+φ_j)/r_ij² r_ij⃗ w_ij
+    (a = φ, b = −φ)."""
+    return _pair_gradient(pairs, phi, -phi, ref, select)
 
 
 def gc_matrix(pairs: Pairs, cond_max: float = 1e3):
@@ -154,10 +163,7 @@ def gradient_gc(pairs: Pairs, phi, phi_min, ref: Reference, select=None) -> np.n
     fields wherever C_i exists; falls back to C_i = d·I (the plain gradient with the
     local Σw in place of n0) where the moment matrix is near-singular."""
     c, ok, sw = gc_matrix(pairs)
-    coef = (phi[pairs.j] - phi[pairs.i]) * pairs.w / pairs.r**2
-    if select is not None:
-        coef = coef * select
-    raw = pairs.sum_i(coef[:, None] * pairs.dx)
+    raw = _pair_sum(pairs, phi, phi, select)  # Σ_j φ_ij r_ij⃗ w_ij / r_ij²
     with np.errstate(divide="ignore", invalid="ignore"):
         raw = np.where(sw[:, None] > 0, raw / sw[:, None], 0.0)
     return np.einsum("nab,nb->na", c, raw)
@@ -167,7 +173,7 @@ def gradient_gc_printed(pairs: Pairs, phi, phi_min, ref: Reference, select=None)
     """GC as printed in the thesis (eq. 2.37): (d/n0) Σ_j (φ_i+φ_j)/r_ij² C_i r_ij⃗ w_ij.
     Kept for comparison; it is not exact for linear fields (off by d on a lattice)."""
     c, _, _ = gc_matrix(pairs)
-    g = _pair_gradient(pairs, phi[pairs.i] + phi[pairs.j], ref, select)
+    g = _pair_gradient(pairs, phi, -phi, ref, select)
     return np.einsum("nab,nb->na", c, g)
 
 

@@ -270,8 +270,8 @@ def assemble(pairs: Pairs, coef: np.ndarray, source: np.ndarray, unknown: np.nda
     # Rows in one compiled pass over the pairs (grouped by i): the diagonal Σ_j a_ij,
     # and −a_ij for each non-Dirichlet unknown j of a non-Dirichlet row i, columns
     # ascending. The caller makes a row with no pressure-carrying neighbour Dirichlet.
-    indptr, c, v = kernels.ppe_rows(pairs.i, pairs.j, coef, n_own, own_rows, dirichlet, unknown,
-                                    row, diagonal)
+    column = np.where(unknown & ~dirichlet, row, -1)  # one gather per pair in the kernel
+    indptr, c, v = kernels.ppe_rows(pairs.i, pairs.j, coef, n_own, own_rows, row, column, dirichlet, diagonal)
     indptr, c = indptr.astype(PETSc.IntType, copy=False), c.astype(PETSc.IntType, copy=False)
     rhs = np.where(dir_own, 0.0, -source[own_rows])
     return LinearSystem(indptr, c, v, rhs, dir_own, n_global)

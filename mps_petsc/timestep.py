@@ -125,7 +125,7 @@ def advance(sim) -> StepInfo:
             u_star = sim.visc_solver.solve(visc_pairs, coef, u, ps["visc_row"], n_visc, nu, dt,
                                            u[:n_own] + dt * gravity)
         else:
-            u_star[fluid] += dt * accel[fluid]
+            u_star += np.where(fluid[:, None], dt * accel, 0.0)  # solids keep their velocity
         if sim.body_force is not None:
             body = sim.body_force.members(ps)
             sim.body_force.viscous[:] = 0.0
@@ -136,7 +136,7 @@ def advance(sim) -> StepInfo:
                 a_body = nu * share.sum_i(sim.viscosity(share, ref)[:, None] * (u[share.j] - u_i))
                 sim.body_force.viscous[:] = -rho * ref.l0**2 * a_body.sum(axis=0)
         ps["velocity"][:n_own] = u_star
-        ps["position"][:n_own][fluid] += dt * u_star[fluid]
+        ps["position"][:n_own] += np.where(fluid[:, None], dt * u_star, 0.0)
         moving = sim.prescribed_motion()  # inflow buffer: moves with its own velocity
         if moving is not None:
             ps["position"][:n_own][moving] += dt * u_star[moving]
@@ -239,8 +239,9 @@ def advance(sim) -> StepInfo:
     # ---- 8–9. velocity correction and position update ----------------------------------
     with phase("mps:correction"):
         du = -dt / rho * grad
-        ps["velocity"][:n_own][fluid] += du[fluid]
-        ps["position"][:n_own][fluid] += dt * du[fluid]
+        du[~fluid] = 0.0  # only fluid particles are corrected
+        ps["velocity"][:n_own] += du
+        ps["position"][:n_own] += dt * du
     if sim.collision is not None:
         halo.refresh(ps, ["velocity"])  # u^{k+1} of ghosts for the collision test
         with phase("mps:correction"):

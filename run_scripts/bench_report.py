@@ -4,6 +4,12 @@ For each run directory: particles, ranks, steps, wall seconds per step, µs per
 particle-step, KSP iterations per step, and each phase's share of the step from the
 PETSc log (`-log_view :DIR/log_view.txt`, time of the slowest rank).
 
+The step time is the wall clock of the whole step (diagnostics.csv ``wall_s`` from
+step 0 to the last step, divided by the steps), so time spent outside the named
+phases (stability checks, the copy of the last good state, the handlers) counts;
+``other_%`` is that remainder. ``steady_us_per_particle_step`` leaves out the first
+step (zero initial pressure guess, hypre's first set-up, loading compiled kernels).
+
 usage: bench_report.py OUT.md OUT.csv DIR [DIR ...]
 """
 
@@ -32,16 +38,22 @@ def main(md_path, csv_path, dirs):
         diag = list(csv.DictReader(open(f"{d}/diagnostics.csv")))
         its = [int(r["ksp_iterations"]) for r in diag if int(r["step"]) > 0]
         t = phase_times(f"{d}/log_view.txt")
-        total = sum(t.values())
         steps = run["steps"]
+        wall = [float(r["wall_s"]) for r in diag]
+        total = wall[-1] - wall[0]  # steps 1..N, whole steps
+        steady = (wall[-1] - wall[1]) / (steps - 1) if steps > 1 else float("nan")
+        t["other"] = max(total - sum(t.values()), 0.0)
         row = {"run": d, "particles": run["n_particles"], "ranks": run["ranks"], "steps": steps,
                "s_per_step": total / steps, "us_per_particle_step": 1e6 * total / steps / run["n_particles"],
+               "steady_us_per_particle_step": 1e6 * steady / run["n_particles"],
                "ksp_mean": sum(its) / len(its), "ksp_max": max(its),
                "peak_rss_mb_per_rank": run.get("peak_rss_mb", float("nan")),
                "kb_per_particle": 1024 * run.get("peak_rss_mb", float("nan")) * run["ranks"] / run["n_particles"],
                "load_imbalance": run.get("load_imbalance", float("nan"))}
-        for p in PHASES:
-            row[p.split(":")[1] + "_%"] = 100 * t.get(p, 0.0) / total
+        for p in PHASES + ("other",):
+            row[p.split(":")[-1] + "_%"] = 100 * t.get(p, 0.0) / total
+        # Python-side phases together against the solve (issue 7's last target).
+        row["python_side_%"] = 100 * (total - t.get("mps:solve", 0.0)) / total
         rows.append(row)
     cols = list(rows[0])
     with open(csv_path, "w", newline="") as fh:
