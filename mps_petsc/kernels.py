@@ -154,6 +154,25 @@ def pairs_within(position, indptr, cand, re):
 
 
 @njit(cache=True)
+def pair_geometry(i, j, position, re):
+    """(dx, r, w) of the given pairs at ``position``, as :func:`pairs_within` computes
+    them (the same expressions, so the same bits)."""
+    m = i.shape[0]
+    pdx = np.empty((m, 2))
+    pr = np.empty(m)
+    pw = np.empty(m)
+    for q in range(m):
+        a, k = i[q], j[q]
+        dx = position[k, 0] - position[a, 0]
+        dy = position[k, 1] - position[a, 1]
+        r = np.sqrt(dx * dx + dy * dy)
+        pdx[q, 0], pdx[q, 1] = dx, dy
+        pr[q] = r
+        pw[q] = re / r - 1.0
+    return pdx, pr, pw
+
+
+@njit(cache=True)
 def compress(mask, flag_i, flag_j, i, j, dx, r, w):
     """The pairs where ``mask`` holds (``mask`` empty: where flag_i[i] and flag_j[j]
     hold), all five arrays in one pass."""

@@ -61,6 +61,16 @@ class Pairs:
         self.i = self.j = self.dx = self.r = self.w = None
         return out
 
+    def drop_geometry(self) -> None:
+        """Free dx, r and w (32 of the 40 bytes a pair holds) while only i and j are
+        needed; :meth:`restore_geometry` recomputes them, bit for bit, from the same
+        positions."""
+        self.dx = self.r = self.w = None
+
+    def restore_geometry(self, position: np.ndarray, re: float) -> None:
+        self.dx, self.r, self.w = kernels.pair_geometry(self.i, self.j,
+                                                        np.ascontiguousarray(position, dtype=np.float64), re)
+
     def sum_i(self, values: np.ndarray) -> np.ndarray:
         """Σ_j values_ij for every owned i (rows of a 2-column array summed per column)."""
         values = np.ascontiguousarray(values, dtype=np.float64)

@@ -157,6 +157,14 @@ class PressureSolver:
     def describe(self) -> str:
         return f"{self.ksp.getType()}+{self.ksp.getPC().getType()}"
 
+    def _release_if_done(self) -> None:
+        """After a solve whose successor sets up afresh anyway, drop the operators and
+        the AMG hierarchy now (KSPReset), so they do not sit in memory through the
+        next step's pair lists and assembly (measured at 1.06e6 particles: the
+        peak grew step by step by about that much before)."""
+        if self._age is None or self._age >= self.setup_every:
+            self.ksp.reset()
+
     def solve(self, system: "LinearSystem", guess: np.ndarray) -> np.ndarray:
         """P from ``system``; its CSR arrays are released once PETSc holds its copy
         (memory: they would otherwise sit beside the matrix and the AMG hierarchy)."""
@@ -200,6 +208,7 @@ class PressureSolver:
         self.ksp.solve(b, x)
         self.last_iterations = self.ksp.getIterationNumber()
         self.last_reason = int(self.ksp.getConvergedReason())
+        self._release_if_done()
         if nullspace is not None:
             nullspace.remove(x)  # zero mean: the initial guess carried a constant
             nullspace.destroy()

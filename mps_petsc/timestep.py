@@ -193,6 +193,10 @@ def advance(sim) -> StepInfo:
         del state, dndt, div
         system = assemble(ppe_pairs, lap, source, carries_p, ps["dirichlet"], ps["ppe_row"],
                           sim.n_rows_global, diagonal=2.0 * ops.DIM / ref.lam)
+    # Memory: while the KSP and the AMG hierarchy live, the pairs keep only i and j
+    # (the r* positions do not change before the gradient recomputes the rest).
+    del lap
+    ppe_pairs.drop_geometry()
     with phase("mps:solve"):
         rows = np.nonzero(carries_p[:n_own])[0]
         p = np.zeros(n_own)
@@ -206,6 +210,7 @@ def advance(sim) -> StepInfo:
 
     # ---- 7. pressure gradient ---------------------------------------------------------
     with phase("mps:correction"):
+        ppe_pairs.restore_geometry(ps["position"], ref.re)
         # The gradient is wanted on fluid rows only, over pressure-carrying partners:
         # those rows of ppe_pairs (the wall rows it also computes are not used).
         grad_pairs = ppe_pairs
