@@ -31,6 +31,23 @@ def phase_times(path):
     return out
 
 
+def median_runs(rows):
+    """One row per (particles, ranks): the run of median step time, with the spread
+    of µs per particle-step over the repeats (min and max; equal when run once)."""
+    groups = {}
+    for r in rows:
+        groups.setdefault((r["particles"], r["ranks"]), []).append(r)
+    out = []
+    for group in groups.values():
+        group.sort(key=lambda r: r["s_per_step"])
+        pick = dict(group[(len(group) - 1) // 2])
+        us = [r["us_per_particle_step"] for r in group]
+        pick["repeats"] = len(group)
+        pick["us_min"], pick["us_max"] = min(us), max(us)
+        out.append(pick)
+    return out
+
+
 def main(md_path, csv_path, dirs):
     rows = []
     for d in dirs:
@@ -55,6 +72,7 @@ def main(md_path, csv_path, dirs):
         # Python-side phases together against the solve (issue 7's last target).
         row["python_side_%"] = 100 * (total - t.get("mps:solve", 0.0)) / total
         rows.append(row)
+    rows = median_runs(rows)
     cols = list(rows[0])
     with open(csv_path, "w", newline="") as fh:
         w = csv.DictWriter(fh, cols)
