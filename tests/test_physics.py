@@ -31,8 +31,10 @@ def test_hydrostatic_pressure_after_settling(tank):
 
 
 @pytest.mark.xfail(strict=True, reason="original MPS (eqs. 2.21, 2.24) lets particle motion grow in the "
-                   "still tank: median drift ~1 l0 by 1 s here, worse at smaller dt (measured 0.2 ms); "
-                   "a known weakness of the original source, see the closing note of issue 2")
+                   "still tank: median drift ~1 l0 by 1 s here. Still water on the square lattice is "
+                   "linearly unstable under the gradient's P-hat repulsion (~2 rho g l0 per pair): rows "
+                   "slide, growth 28.8/s at l0 = 10 mm (run_scripts/still_water_modes.py; README, "
+                   "still-water tank)")
 def test_hydrostatic_no_drift_over_one_second(tank):
     """Notes §4: no particle drifts more than 0.5 l0 over 1 s."""
     assert max(r.max_drift for r in tank) < 0.5
