@@ -53,7 +53,7 @@ def main(argv=None) -> int:
     ap.add_argument("--t0", type=float, default=0.5, help="time of the base state (s)")
     ap.add_argument("--shear", action="store_true", help="print the lattice's shear stiffness and exit")
     ap.add_argument("overrides", nargs="*")
-    args = ap.parse_args(argv)
+    args = ap.parse_intermixed_args(argv)
     if args.shear:
         for ratio in (2.1, 2.5, 3.1, 3.5, 4.1):
             print(f"r_e = {ratio} l0: row-sliding stiffness {shear_stiffness(ratio):+.3f} (> 0: unstable)")
