@@ -29,21 +29,25 @@ import time
 import numpy as np
 
 
-def shear_stiffness(ratio: float) -> float:
-    """Stiffness of the square lattice against alternate rows sliding in x, under pair
-    forces f(r) = w(r)/r along r_ij (the original gradient's pair term at a uniform
-    P − P̂): Σ over neighbours in odd rows of 2 ∂F_x/∂x. Positive: rows pushed further
-    apart (unstable)."""
-    m = int(np.ceil(ratio)) + 1
+def shear_stiffness(ratio: float, lattice: str = "square") -> float:
+    """Stiffness against alternate rows sliding in x, under pair forces f(r) = w(r)/r
+    along r_ij (the original gradient's pair term at a uniform P − P̂): Σ over
+    neighbours in odd rows of 2 ∂F_x/∂x. Positive: rows pushed further apart
+    (unstable). ``lattice``: square (spacing 1) or triangular (rows √3/2 apart, odd
+    rows shifted by ½)."""
+    m = int(np.ceil(ratio)) + 2
     k = 0.0
     for a in range(-m, m + 1):
         for b in range(-m, m + 1):
-            r = np.hypot(a, b)
-            if r == 0 or r >= ratio or b % 2 == 0:
+            if b % 2 == 0:
+                continue
+            x, y = (a, b) if lattice == "square" else (a + 0.5, b * np.sqrt(3) / 2)
+            r = np.hypot(x, y)
+            if r >= ratio:
                 continue
             f = (ratio / r - 1) / r
             fp = -ratio / r**3 - (ratio / r - 1) / r**2  # d(w/r)/dr
-            k += 2 * (fp * (a / r) ** 2 + (f / r) * (b / r) ** 2)
+            k += 2 * (fp * (x / r) ** 2 + (f / r) * (y / r) ** 2)
     return k
 
 
@@ -56,7 +60,8 @@ def main(argv=None) -> int:
     args = ap.parse_intermixed_args(argv)
     if args.shear:
         for ratio in (2.1, 2.5, 3.1, 3.5, 4.1):
-            print(f"r_e = {ratio} l0: row-sliding stiffness {shear_stiffness(ratio):+.3f} (> 0: unstable)")
+            print(f"r_e = {ratio} l0: row-sliding stiffness, square lattice {shear_stiffness(ratio):+.3f}, "
+                  f"triangular {shear_stiffness(ratio, 'triangular'):+.3f} (> 0: unstable)")
         return 0
 
     import petsc4py
