@@ -113,6 +113,26 @@ def candidate_pairs(position, n_own, cutoff):
 
 
 @njit(cache=True)
+def pair_geometry(i, j, position, re):
+    """(dx, r, w) of the given pairs at ``position``: dx = r_j − r_i, r = |dx| and the
+    weight w = r_e/r − 1 (thesis eq. 2.18). :func:`pairs_within` uses it too, so a
+    recomputation gives the same bits."""
+    m = i.shape[0]
+    pdx = np.empty((m, 2))
+    pr = np.empty(m)
+    pw = np.empty(m)
+    for q in range(m):
+        a, k = i[q], j[q]
+        dx = position[k, 0] - position[a, 0]
+        dy = position[k, 1] - position[a, 1]
+        r = np.sqrt(dx * dx + dy * dy)
+        pdx[q, 0], pdx[q, 1] = dx, dy
+        pr[q] = r
+        pw[q] = re / r - 1.0
+    return pdx, pr, pw
+
+
+@njit(cache=True)
 def pairs_within(position, indptr, cand, re):
     """The candidate pairs with 0 < r_ij < r_e at ``position``, in candidate order:
     (i, j, dx, r, w) with dx = r_j − r_i, r = |dx| and the weight w = r_e/r − 1
@@ -133,43 +153,14 @@ def pairs_within(position, indptr, cand, re):
                 m += 1
     pi = np.empty(m, INDEX)
     pj = np.empty(m, INDEX)
-    pdx = np.empty((m, 2))
-    pr = np.empty(m)
-    pw = np.empty(m)
     q = 0
     for i in range(n_own):
-        xi, yi = position[i, 0], position[i, 1]
         for s in range(indptr[i], indptr[i + 1]):
             if keep[s]:
-                k = cand[s]
-                dx = position[k, 0] - xi
-                dy = position[k, 1] - yi
-                r = np.sqrt(dx * dx + dy * dy)
-                pi[q], pj[q] = i, k
-                pdx[q, 0], pdx[q, 1] = dx, dy
-                pr[q] = r
-                pw[q] = re / r - 1.0
+                pi[q], pj[q] = i, cand[s]
                 q += 1
+    pdx, pr, pw = pair_geometry(pi, pj, position, re)
     return pi, pj, pdx, pr, pw
-
-
-@njit(cache=True)
-def pair_geometry(i, j, position, re):
-    """(dx, r, w) of the given pairs at ``position``, as :func:`pairs_within` computes
-    them (the same expressions, so the same bits)."""
-    m = i.shape[0]
-    pdx = np.empty((m, 2))
-    pr = np.empty(m)
-    pw = np.empty(m)
-    for q in range(m):
-        a, k = i[q], j[q]
-        dx = position[k, 0] - position[a, 0]
-        dy = position[k, 1] - position[a, 1]
-        r = np.sqrt(dx * dx + dy * dy)
-        pdx[q, 0], pdx[q, 1] = dx, dy
-        pr[q] = r
-        pw[q] = re / r - 1.0
-    return pdx, pr, pw
 
 
 @njit(cache=True)
