@@ -28,7 +28,8 @@ class HydrostaticRow:
 def hydrostatic(outdir: str) -> list[HydrostaticRow]:
     """Pressure of the bottom row of fluid particles (those that started within l0 of
     the floor) against ρ g (h − y), h the depth of the first fluid block, and the drift
-    of every fluid particle from where it started."""
+    of every fluid particle from where it started (along a periodic axis, to the
+    nearest image)."""
     with h5py.File(f"{outdir}/particles.h5") as f:
         case = yaml.safe_load(f.attrs["case"])
         l0 = case["particles"]["spacing"]
@@ -48,7 +49,13 @@ def hydrostatic(outdir: str) -> list[HydrostaticRow]:
             fl = s["kind"][:] == FLUID
             ids, x, p, u = s["id"][:][fl], s["position"][:][fl], s["pressure"][:][fl], s["velocity"][:][fl]
             x_start = np.array([start[i] for i in ids])
-            drift = np.hypot(*(x - x_start).T) / l0
+            d = x - x_start
+            domain = case.get("domain") or {}
+            for a, periodic in enumerate(domain.get("periodic") or (False, False)):
+                if periodic:  # a particle wrapped to the other end has not moved a period
+                    period = domain["max"][a] - domain["min"][a]
+                    d[:, a] -= period * np.round(d[:, a] / period)
+            drift = np.hypot(*d.T) / l0
             bot = np.array([i in bottom_ids for i in ids])
             exact = rho * g * (h - (x[bot, 1] - floor))
             rows.append(HydrostaticRow(

@@ -120,6 +120,8 @@ class Inflow:
     def check(cls, params, case, src, name):
         p = _params(cls, params, src, name)
         l0 = case["particles"]["spacing"]
+        if case["particles"].get("lattice") == "triangular":
+            raise CaseError(src, f"boundaries.{name}", "the inflow builds square columns: it needs particles.lattice: square")
         if p["velocity"][1] != 0.0 or p["velocity"][0] == 0.0:
             raise CaseError(src, f"boundaries.{name}.velocity", "the inflow runs along x: [vx, 0] with vx != 0")
         n = (p["y_max"] - p["y_min"]) / l0

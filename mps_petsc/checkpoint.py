@@ -292,7 +292,8 @@ def check_compatible(ckpt: Checkpoint, case: dict) -> None:
         raise CheckpointError(f"{ckpt.path}: checkpoint was written for case {ckpt.case_name!r}, "
                               f"not {case['name']!r}")
     saved = (yaml.safe_load(ckpt.case_yaml) or {}).get("particles", {})
-    for key in ("spacing", "radius_ratio"):
+    saved.setdefault("lattice", "square")  # checkpoints from before the key
+    for key in ("spacing", "radius_ratio", "lattice"):
         if saved.get(key) != case["particles"][key]:
             raise CheckpointError(f"{ckpt.path}: checkpoint has particles.{key} = {saved.get(key)!r}, "
                                   f"the case {case['particles'][key]!r}")

@@ -141,6 +141,7 @@ def schema():
         "particles": {
             "spacing": Leaf("float", None, positive),
             "radius_ratio": Leaf("float", 2.1, above_one),
+            "lattice": Leaf("str", "square", choices=("square", "triangular")),  # module geometry
         },
         "time": {
             "end": Leaf("float", None, positive),

@@ -12,6 +12,15 @@ PPE and feel the fluid's pressure), the inside is dummy (pnd only). A body sits 
 the fluid: the points of every fluid block whose centres fall inside the square are
 not generated, so the fluid lattice is carved around it.
 
+Lattice (case key ``particles.lattice``): ``square`` (the default, the thesis's) or
+``triangular``: rows ``row_spacing`` = √3/2·l0 apart, odd rows (counted from each
+shape's min, so shapes whose mins lie on the same row lines share one lattice)
+shifted by ½ l0 along x, nearest neighbours l0 apart. Still water on the square
+lattice is linearly unstable under the original gradient (rows slide; the README,
+still-water tank), on the triangular one it is not. On the triangular lattice a
+shape's height must be a whole number of row spacings, and the scene's parts that
+assume square columns (``square_body``, the inflow) are refused.
+
 Any shape may carry a ``name``, by which boundary components and diagnostics refer
 to it (a moving floor, the body of the drag).
 
@@ -80,10 +89,16 @@ def shape_ids(case: dict, name: str) -> tuple[int, int]:
     raise KeyError(name)
 
 
-def _count(lo: float, hi: float, l0: float, src: str, key: str) -> int:
-    n = (hi - lo) / l0
+def row_spacing(case: dict) -> float:
+    """Distance between lattice rows (along y): l0, or √3/2·l0 on the triangular lattice."""
+    l0 = case["particles"]["spacing"]
+    return l0 * np.sqrt(3.0) / 2.0 if case["particles"].get("lattice") == "triangular" else l0
+
+
+def _count(lo: float, hi: float, step: float, src: str, key: str, what: str = "spacings l0") -> int:
+    n = (hi - lo) / step
     if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 1:
-        raise CaseError(src, key, f"extent {hi - lo:g} m is not a whole number of spacings l0 = {l0:g} m")
+        raise CaseError(src, key, f"extent {hi - lo:g} m is not a whole number of {what} = {step:.10g} m")
     return int(round(n))
 
 
@@ -103,12 +118,16 @@ def outer_box(shape: dict, l0: float, ratio: float):
     return lo, hi
 
 
-def _lattice_dims(shape: dict, l0: float, ratio: float, src: str, key: str):
-    """(first index, count) per axis of a shape's bounding lattice, relative to its min."""
+def _lattice_dims(shape: dict, l0: float, ratio: float, src: str, key: str, dy: float | None = None):
+    """(first index, count) per axis of a shape's bounding lattice, relative to its min;
+    ``dy``: the row spacing (l0 when not given)."""
     lo, hi = face_box(shape)
     which = f"{key}.side" if shape["type"] == "square_body" else f"{key}.max"
     nx = _count(lo[0], hi[0], l0, src, which)
-    ny = _count(lo[1], hi[1], l0, src, which)
+    if dy is None or dy == l0:
+        ny = _count(lo[1], hi[1], l0, src, which)
+    else:
+        ny = _count(lo[1], hi[1], dy, src, which, "row spacings (triangular lattice) √3/2·l0")
     if shape["type"] != "wall_box":
         return (0, nx), (0, ny), nx, ny
     t = shape["layers"] + _dummy_layers(shape, ratio)
@@ -118,11 +137,14 @@ def _lattice_dims(shape: dict, l0: float, ratio: float, src: str, key: str):
 def check_shapes(case: dict, src: str) -> None:
     """Shapes lie on whole lattices, inside the domain, and fluid does not overlap walls."""
     l0, ratio = case["particles"]["spacing"], case["particles"]["radius_ratio"]
+    dy = row_spacing(case)
     dlo, dhi = np.array(case["domain"]["min"]), np.array(case["domain"]["max"])
     walls, solids = [], []
     names = set()
     for n, shape in enumerate(case["geometry"]):
         key = f"geometry[{n}]"
+        if dy != l0 and shape["type"] == "square_body":
+            raise CaseError(src, f"{key}.type", "square_body needs particles.lattice: square")
         if shape.get("name") is not None:
             if shape["name"] in names:
                 raise CaseError(src, f"{key}.name", f"two shapes are called {shape['name']!r}")
@@ -130,7 +152,7 @@ def check_shapes(case: dict, src: str) -> None:
         flo, fhi = face_box(shape)
         if not (flo[0] < fhi[0] and flo[1] < fhi[1]):
             raise CaseError(src, key, "min must be below max in both coordinates")
-        _lattice_dims(shape, l0, ratio, src, key)
+        _lattice_dims(shape, l0, ratio, src, key, dy)
         lo, hi = outer_box(shape, l0, ratio)
         if np.any(lo < dlo) or np.any(hi > dhi):
             raise CaseError(src, key, f"{shape['type']} reaches outside the domain {dlo.tolist()}–{dhi.tolist()}")
@@ -169,9 +191,10 @@ def check_shapes(case: dict, src: str) -> None:
 def id_blocks(case: dict) -> list[int]:
     """First id of each shape, and the first free id after all of them."""
     l0, ratio = case["particles"]["spacing"], case["particles"]["radius_ratio"]
+    dy = row_spacing(case)
     starts = [0]
     for n, shape in enumerate(case["geometry"]):
-        (_, cx), (_, cy), _, _ = _lattice_dims(shape, l0, ratio, "", f"geometry[{n}]")
+        (_, cx), (_, cy), _, _ = _lattice_dims(shape, l0, ratio, "", f"geometry[{n}]", dy)
         starts.append(starts[-1] + cx * cy)
     return starts
 
@@ -179,22 +202,28 @@ def id_blocks(case: dict) -> list[int]:
 def generate(case: dict, axis: int, lo: float, hi: float) -> dict[str, np.ndarray]:
     """Particles of every shape whose coordinate along ``axis`` lies in [lo, hi)."""
     l0, ratio = case["particles"]["spacing"], case["particles"]["radius_ratio"]
+    dy = row_spacing(case)
+    shift = 0.5 if dy != l0 else 0.0  # odd rows of the triangular lattice, in l0
     starts = id_blocks(case)
     parts = []
     for n, shape in enumerate(case["geometry"]):
-        (ox, cx), (oy, cy), nx, ny = _lattice_dims(shape, l0, ratio, "", f"geometry[{n}]")
+        (ox, cx), (oy, cy), nx, ny = _lattice_dims(shape, l0, ratio, "", f"geometry[{n}]", dy)
         origin = face_box(shape)[0]
         ranges = [np.arange(ox, ox + cx), np.arange(oy, oy + cy)]
-        # Restrict the decomposition axis to the strip before forming the grid.
-        c = origin[axis] + (ranges[axis] + 0.5) * l0
+        # Restrict the decomposition axis to the strip before forming the grid (by the
+        # unshifted column: each point still lands in exactly one strip, and migration
+        # then gives it to its owner).
+        c = origin[axis] + (ranges[axis] + 0.5) * (l0, dy)[axis]
         ranges[axis] = ranges[axis][(c >= lo) & (c < hi)]
         ii, jj = np.meshgrid(ranges[0], ranges[1], indexing="ij")
         ii, jj = ii.ravel(), jj.ravel()
+        x_of = origin[0] + (ii + 0.5 + shift * np.mod(jj, 2)) * l0
+        y_of = origin[1] + (jj + 0.5) * dy
         if shape["type"] == "fluid_block":
             kind = np.full(ii.size, FLUID, np.int8)
             vel = np.tile(np.array(shape["velocity"]), (ii.size, 1))
-            keep = ~_inside_bodies(case, origin[0] + (ii + 0.5) * l0, origin[1] + (jj + 0.5) * l0)
-            ii, jj, kind, vel = ii[keep], jj[keep], kind[keep], vel[keep]
+            keep = ~_inside_bodies(case, x_of, y_of)
+            ii, jj, kind, vel, x_of, y_of = ii[keep], jj[keep], kind[keep], vel[keep], x_of[keep], y_of[keep]
         elif shape["type"] == "solid_block":
             kind = np.full(ii.size, KINDS[shape["kind"]], np.int8)
             vel = np.tile(np.array(shape["velocity"]), (ii.size, 1))
@@ -207,10 +236,10 @@ def generate(case: dict, axis: int, lo: float, hi: float) -> dict[str, np.ndarra
             dj = np.maximum(np.maximum(-jj, jj - (ny - 1)), 0)
             depth = np.maximum(di, dj)
             keep = depth > 0
-            ii, jj, depth = ii[keep], jj[keep], depth[keep]
+            ii, jj, depth, x_of, y_of = ii[keep], jj[keep], depth[keep], x_of[keep], y_of[keep]
             kind = np.where(depth <= shape["layers"], WALL, DUMMY).astype(np.int8)
             vel = np.zeros((ii.size, 2))
-        pos = np.stack([origin[0] + (ii + 0.5) * l0, origin[1] + (jj + 0.5) * l0], axis=1)
+        pos = np.stack([x_of, y_of], axis=1)
         ids = starts[n] + (ii - ox) * cy + (jj - oy)
         parts.append({"id": ids.astype(np.int64), "kind": kind, "position": pos, "velocity": vel})
     out = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

@@ -46,12 +46,17 @@ class Reference:
     count0: int  # neighbours of an interior lattice particle within r_e
 
     @classmethod
-    def from_lattice(cls, l0: float, ratio: float) -> "Reference":
+    def from_lattice(cls, l0: float, ratio: float, lattice: str = "square") -> "Reference":
+        """The constants of an interior particle of the ``lattice`` (square, or
+        triangular: rows √3/2·l0 apart, odd rows shifted by ½ l0)."""
         re = ratio * l0
-        m = int(np.ceil(ratio)) + 1
+        m = int(np.ceil(ratio)) + 2
         ix, iy = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1), indexing="ij")
-        r = l0 * np.hypot(ix, iy).ravel()
-        iy = iy.ravel()
+        ix, iy = ix.ravel(), iy.ravel()
+        if lattice == "triangular":
+            r = l0 * np.hypot(ix + 0.5 * np.mod(iy, 2), iy * np.sqrt(3.0) / 2.0)
+        else:
+            r = l0 * np.hypot(ix, iy)
         inside = (r > 0) & (r < re)
         w = weight(r[inside], re)
         n0 = float(w.sum())

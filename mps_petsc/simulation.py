@@ -29,7 +29,7 @@ class Simulation:
         instead of generating the particles."""
         self.case, self.comm = case, comm
         p = case["particles"]
-        self.ref = operators.Reference.from_lattice(p["spacing"], p["radius_ratio"])
+        self.ref = operators.Reference.from_lattice(p["spacing"], p["radius_ratio"], p["lattice"])
         scheme = case["scheme"]
         self.gradient = operators.GRADIENTS[scheme["gradient"]]
         self.needs_ghost_pmin = scheme["gradient"] == "cmps"

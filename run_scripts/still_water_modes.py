@@ -95,6 +95,11 @@ def main(argv=None) -> int:
         o = np.argsort(ps.owned("id"))
         fluid = ps.owned("kind")[o] == FLUID
         x, u = ps.owned("position")[o][fluid], ps.owned("velocity")[o][fluid]
+        for a, periodic in enumerate(case["domain"]["periodic"]):
+            if periodic:  # the image nearest the base position (wrapping is not motion)
+                period = case["domain"]["max"][a] - case["domain"]["min"][a]
+                d = x[:, a] - base["position"][fl, a]
+                x[:, a] -= period * np.round(d / period)
         return np.concatenate([(x / l0).ravel(), (u * dt / l0).ravel()])
 
     z0 = np.concatenate([(base["position"][fl] / l0).ravel(), (base["velocity"][fl] * dt / l0).ravel()])
