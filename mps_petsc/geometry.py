@@ -17,7 +17,8 @@ Lattice (case key ``particles.lattice``): ``square`` (the default, the thesis's)
 shape's min, so shapes whose mins lie on the same row lines share one lattice)
 shifted by ½ l0 along x, nearest neighbours l0 apart. Still water on the square
 lattice is linearly unstable under the original gradient (rows slide; the README,
-still-water tank), on the triangular one it is not. On the triangular lattice a
+still-water tank); on the triangular one the periodic still tank stays still
+(tests/test_lattice.py), a walled one not yet. On the triangular lattice a
 shape's height must be a whole number of row spacings, and the scene's parts that
 assume square columns (``square_body``, the inflow) are refused.
 
