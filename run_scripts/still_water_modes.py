@@ -6,7 +6,8 @@ there as the base, and builds the Jacobian J of one time step, z^{k+1} = F(z^k),
 the fluid particles' positions (in l0) and velocities (in l0/Δt) by central
 differences (ε = 1e-7 l0; the PPE is solved by LU so that F is smooth to round-off).
 An eigenvalue λ of J with |λ| > 1 is a disturbance that grows by |λ| per step, at
-the rate σ = ln|λ|/Δt. The script prints the largest |λ| and σ.
+the rate σ = ln|λ|/Δt. The script prints the largest |λ| and σ, and where the
+fastest mode's displacement lies (near the side faces, the surface, the floor).
 
 What it showed (issue 2's note): σ = +28.8/s at l0 = 10 mm, Δt = 1 ms, for the
 shipped original scheme; σ ∝ √(g/l0) (14.3/s with g/4, 40.8/s at l0 = 5 mm), and the
@@ -110,14 +111,30 @@ def main(argv=None) -> int:
         e = np.zeros(len(z0))
         e[c] = h
         jac[:, c] = (step_map(z0 + e) - step_map(z0 - e)) / (2 * h)
-    lam = np.linalg.eigvals(jac)
-    lam = lam[np.argsort(-np.abs(lam))]
+    lam, vec = np.linalg.eig(jac)
+    order = np.argsort(-np.abs(lam))
+    lam, vec = lam[order], vec[:, order]
     print(f"{args.case} at t = {args.t0} s: {nf} fluid particles, Jacobian {len(z0)}² in "
           f"{time.perf_counter() - t:.0f} s (Δt = {dt:g} s, l0 = {l0:g} m)")
     print("largest |λ| per step: " + " ".join(f"{abs(v):.5f}" for v in lam[:8]))
     print("growth rates σ = ln|λ|/Δt (1/s): " + " ".join(f"{np.log(abs(v)) / dt:+.1f}" for v in lam[:8]))
     g = float(np.hypot(*case["physics"]["gravity"]))
     print(f"σ / sqrt(g/l0) = {np.log(abs(lam[0])) / dt / np.sqrt(g / l0):.3f}")
+    # Where the fastest mode lives: its share of |displacement|² by region of the
+    # base state (within 3 l0 of the tank's side faces, of the surface, of the floor).
+    x = base["position"][fl]
+    amp = np.abs(vec[: 2 * nf, 0]).reshape(nf, 2)
+    share = (amp**2).sum(axis=1)
+    share /= share.sum()
+    fluid0 = next(sh for sh in case["geometry"] if sh["type"] == "fluid_block")
+    near_side = (x[:, 0] - fluid0["min"][0] < 3 * l0) | (fluid0["max"][0] - x[:, 0] < 3 * l0)
+    near_top = x[:, 1] > x[:, 1].max() - 3 * l0
+    near_floor = x[:, 1] < x[:, 1].min() + 3 * l0
+    regions = {"side walls": near_side & ~near_top, "surface": near_top & ~near_side,
+               "surface at the walls": near_top & near_side, "floor": near_floor & ~near_side,
+               "interior": ~(near_side | near_top | near_floor)}
+    print("fastest mode, share of |displacement|² (particles' share of the fluid): " + ", ".join(
+        f"{k} {share[m].sum():.2f} ({m.mean():.2f})" for k, m in regions.items()))
     return 0
 
 
