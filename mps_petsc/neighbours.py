@@ -1,16 +1,14 @@
 """Neighbour search (thesis §3.1 step 3) and the pair list every MPS operator sums over.
 
 Linked cells as in the thesis (compiled, :func:`mps_petsc.kernels.candidate_pairs`).
-The candidate list is built with the cut-off r_e + skin and stays complete at any
-later positions as long as no particle moved more than skin/2 since the build
-(Verlet's list, Allen & Tildesley 1987, §5.3): the step reuses it until that bound
-would be passed (:meth:`PairList.stale`), and checks it at r* (:meth:`PairList.max_displacement`).
+The candidate list is built once per step at r^k with the cut-off r_e + skin, so it
+stays complete at the predicted positions r* as long as no particle moved more than
+skin/2 (the step checks it with :meth:`PairList.max_displacement`).
 
 A pair (i, j) has i owned and j owned or ghost; both directions of an owned-owned
 pair are present. Pairs are grouped by i, j ascending within a group (a canonical
-order: the same positions in the same particle order give the same sums bit for bit,
-however old the candidate list), so per-particle reductions can use segment sums as
-well as ``np.bincount``.
+order: the same positions in the same particle order give the same sums bit for
+bit), which the compiled per-particle reductions and the PPE's CSR rows rely on.
 """
 
 from __future__ import annotations
@@ -95,7 +93,6 @@ class PairList:
 
     def __init__(self, position: np.ndarray, n_own: int, cutoff: float):
         self.n_own, self.cutoff = n_own, cutoff
-        self.n_local = len(position)
         self.reference = position.copy()
         self.indptr, self.j = kernels.candidate_pairs(np.ascontiguousarray(position, dtype=np.float64),
                                                       n_own, cutoff)
