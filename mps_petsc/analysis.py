@@ -1,10 +1,13 @@
-"""Reading a finished run against a reference: the still-water tank (project notes §4).
+"""Reading a finished run: the still-water tank against hydrostatics (project notes §4),
+and the drag coefficient's course in time.
 
-``python -m mps_petsc.analysis hydrostatic OUTDIR`` prints one line per snapshot.
+``python -m mps_petsc.analysis hydrostatic OUTDIR`` prints one line per snapshot;
+``python -m mps_petsc.analysis drag OUTDIR [INTERVAL]`` one line per interval (s).
 """
 
 from __future__ import annotations
 
+import json
 import sys
 from dataclasses import dataclass
 
@@ -67,10 +70,64 @@ def hydrostatic(outdir: str) -> list[HydrostaticRow]:
         return rows
 
 
+@dataclass
+class DragRow:
+    start: float
+    end: float
+    mean_cd: float  # mean of the sampled C_d over [start, end)
+    std_cd: float  # its standard deviation over the samples: the step-to-step noise
+    samples: int
+
+
+def drag(outdir: str, interval: float = 0.1) -> tuple[list[DragRow], DragRow]:
+    """C_d from diagnostics.csv (sampled every ``diagnostics.every`` steps) in
+    intervals of ``interval`` seconds from the start of run.json's averaging window,
+    and over the whole window. The sampled mean differs from run.json's ``mean_cd``,
+    which weights every step, by the sampling alone. A trend across the intervals
+    says the window is not yet a steady state; the standard deviation, how noisy the
+    force is from one sample to the next."""
+    with open(f"{outdir}/run.json") as f:
+        window = json.load(f).get("cd_window") or [0.0, None]
+    data = np.genfromtxt(f"{outdir}/diagnostics.csv", delimiter=",", names=True)
+    if data.size == 0 or "cd" not in data.dtype.names:
+        raise ValueError(f"{outdir}/diagnostics.csv has no cd column (no diagnostics.drag)")
+    t, cd = np.atleast_1d(data["time"]), np.atleast_1d(data["cd"])
+    lo = window[0]
+    hi = window[1] if window[1] is not None else t.max() + 1e-12
+    keep = (t >= lo - 1e-12) & (t <= hi + 1e-12)
+    t, cd = t[keep], cd[keep]
+    rows = []
+    edges = np.arange(lo, hi + 1e-9, interval)
+    for a, b in zip(edges[:-1], edges[1:]):
+        m = (t >= a - 1e-12) & (t < b - 1e-12)
+        if m.any():
+            rows.append(DragRow(float(a), float(b), float(cd[m].mean()), float(cd[m].std()), int(m.sum())))
+    whole = DragRow(float(lo), float(hi), float(cd.mean()) if cd.size else float("nan"),
+                    float(cd.std()) if cd.size else float("nan"), int(cd.size))
+    return rows, whole
+
+
+USAGE = "usage: python -m mps_petsc.analysis hydrostatic OUTDIR | drag OUTDIR [INTERVAL_S]\n"
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if len(argv) >= 2 and argv[0] == "drag" and len(argv) <= 3:
+        try:
+            interval = float(argv[2]) if len(argv) == 3 else 0.1
+            if not interval > 0:
+                raise ValueError(f"the interval must be positive, got {argv[2]}")
+            rows, whole = drag(argv[1], interval)
+        except (OSError, ValueError) as e:
+            sys.stderr.write(f"mps_petsc.analysis: error: {e}\n")
+            return 2
+        print("| t (s) | mean C_d | std of C_d | samples |")
+        print("|---|---|---|---|")
+        for r in rows + [whole]:
+            print(f"| {r.start:.2f}–{r.end:.2f} | {r.mean_cd:.3f} | {r.std_cd:.3f} | {r.samples} |")
+        return 0
     if len(argv) != 2 or argv[0] != "hydrostatic":
-        sys.stderr.write("usage: python -m mps_petsc.analysis hydrostatic OUTDIR\n")
+        sys.stderr.write(USAGE)
         return 2
     print("| t (s) | bottom P mean rel. error | max rel. error | max drift (l0) | median drift (l0) | KE (J/kg) |")
     print("|---|---|---|---|---|---|")
