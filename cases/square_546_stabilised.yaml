@@ -1,6 +1,6 @@
 # Case 3's set-up (thesis §4.2), l0 = 0.0166 m, the proposed model stabilised.
 # Beyond the thesis (make_square_cases.py, STABILISED): the proposed source (3.6) with the thesis's alpha, beta1, beta2, gamma,
-# negative pressure allowed and the gradient condition, plus a density relaxation tau = 2.24 ms, a collision at 0.5 l0,
+# negative pressure allowed and the gradient condition, plus a density relaxation tau = 2.24 ms x l0 / 16.6 mm, a collision at 0.5 l0,
 # original gradient and Laplacian, a buffered outlet and the drag by surface pressure.
 # Channel design and particle counts: run_scripts/make_square_cases.py (this file is written by it).
 # l0 = 0.0166 m, square side 0.0996 m (6 l0), top 6 l0 = 0.0996 m below the surface,

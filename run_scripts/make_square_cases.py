@@ -16,6 +16,8 @@ every case, which keeps the cases comparable:
 
 Particle counts (thesis in brackets): Case 1 376 (369), Case 2 586 (579), Case 3
 and square_546 559 (546), square_2281 at l0 = 0.0083 m 2236 (2281): within 2.5%.
+Finer, beyond the thesis: 8944 at l0 = 4.15 mm and 35 776 at 2.075 mm (the same
+channel).
 """
 
 from __future__ import annotations
@@ -44,8 +46,15 @@ PROPOSED = {"gradient": "cmps", "laplacian": "high_order", "viscosity": "high_or
 # * original gradient and Laplacian: CMPS does not keep the still tank at rest
 #   (mean ½|u|² 0.1 J/kg against 5e-4 with the original gradient), and HL as published
 #   is not consistent (notes §1);
-# * density relaxation τ = 2.24 ms (sources.density_relaxation): the proposed source
-#   does not restore n0, so compressed regions collapse (n*/n0 = 2 by t = 0.13–0.27 s);
+# * density relaxation τ = 2.24 ms at l0 = 16.6 mm (sources.density_relaxation): the
+#   proposed source does not restore n0, so compressed regions collapse (n*/n0 = 2 by
+#   t = 0.13–0.27 s). τ scales with l0 (tau_for): the term restores a particle-scale
+#   density error in τ, so it answers like a fluid with a sound speed of l0/τ = 7.4 m/s,
+#   about 7 times the free stream, and that ratio is kept at every spacing (as a
+#   weakly compressible model keeps its sound speed). With τ = 2.24 ms held fixed,
+#   l0/τ falls below the stream speed at l0 = 2.075 mm and the inflow's columns
+#   compress the fluid at the inlet's floor corner to n*/n0 = 2 by t = 0.035 s
+#   (measured; τ = 1.12 or 0.56 ms runs on);
 # * collision at 0.5 l0 (as the dam break): without it, pnd collapse by 0.27 s;
 # * buffered outlet (boundaries.Outflow): the deleting outlet drains the channel;
 # * drag by surface pressure (forces): the original gradient's pair share is no force.
@@ -54,6 +63,14 @@ STABILISED = {"gradient": "original", "laplacian": "original", "viscosity": "ori
                                 "relaxation_time": 2.24e-3},
               "negative_pressure": "allow", "gradient_condition": 0.95,
               "collision": {"distance": 0.5, "restitution": 0.2}}
+
+
+TAU_L0 = 2.24e-3 / 0.0166  # τ per metre of l0: l0/τ = 7.4 m/s at every spacing
+
+
+def tau_for(l0: float) -> float:
+    """The stabilised model's density relaxation time at spacing l0 (see STABILISED)."""
+    return round(TAU_L0 * l0, 10)
 
 
 def r(v: float) -> float:
@@ -143,7 +160,8 @@ def main():
         "square_546", l0, 6, 6, 1.0405, 1.0e-4, PROPOSED,
         f"Case 3's set-up ({thesis}) with the proposed model at dt = 1e-4 s, 546 fluid particles in the thesis." + proposed_note))
     for tag, sp, note in (("2281", 0.0083, "2281 fluid particles in the thesis (l0 = 0.0083 m)"),
-                          ("l0_00415", 0.00415, "l0 = 0.00415 m, a quarter of the thesis spacing (beyond the thesis)")):
+                          ("l0_00415", 0.00415, "l0 = 0.00415 m, a quarter of the thesis spacing (beyond the thesis)"),
+                          ("l0_002075", 0.002075, "l0 = 0.002075 m, an eighth of the thesis spacing (beyond the thesis)")):
         write(f"square_{tag}.yaml", *channel(
             f"square_{tag}", sp, 6 * round(0.0166 / sp), 6 * round(0.0166 / sp), 1.0405, 1.0e-4, PROPOSED,
             f"Case 3's set-up ({thesis}) with the proposed model, {note}." + proposed_note))
@@ -151,12 +169,13 @@ def main():
 
     note = ("\n# Beyond the thesis (make_square_cases.py, STABILISED): the proposed source (3.6) with the thesis's "
             "alpha, beta1, beta2, gamma,\n# negative pressure allowed and the gradient condition, plus a density "
-            "relaxation tau = 2.24 ms, a collision at 0.5 l0,\n# original gradient and Laplacian, a buffered outlet "
+            "relaxation tau = 2.24 ms x l0 / 16.6 mm, a collision at 0.5 l0,\n# original gradient and Laplacian, a buffered outlet "
             "and the drag by surface pressure.")
-    for tag, sp in (("546", 0.0166), ("2281", 0.0083), ("l0_00415", 0.00415)):
+    for tag, sp in (("546", 0.0166), ("2281", 0.0083), ("l0_00415", 0.00415), ("l0_002075", 0.002075)):
         k = round(0.0166 / sp)
+        scheme = dict(STABILISED, source_params=dict(STABILISED["source_params"], relaxation_time=tau_for(sp)))
         write(f"square_{tag}_stabilised.yaml", *channel(
-            f"square_{tag}_stabilised", sp, 6 * k, 6 * k, 1.0405, 1.0e-4, STABILISED,
+            f"square_{tag}_stabilised", sp, 6 * k, 6 * k, 1.0405, 1.0e-4, scheme,
             f"Case 3's set-up ({thesis}), l0 = {sp} m, the proposed model stabilised." + note, stabilised=True))
 
 

@@ -1,0 +1,69 @@
+# Case 3's set-up (thesis §4.2) with the proposed model, l0 = 0.002075 m, an eighth of the thesis spacing (beyond the thesis).
+# The proposed model (thesis §3.2, §4.2.4): source (3.6) with alpha = 0.1, beta1 = beta2 = 0.01, gamma = beta = 0.97,
+# negative pressure allowed, gradient condition (3.7) at 0.95 n0, on the CMPS gradient and HL/HV. Thesis: 1 s, mean Cd 2.1.
+# Channel design and particle counts: run_scripts/make_square_cases.py (this file is written by it).
+# l0 = 0.002075 m, square side 0.0996 m (48 l0), top 48 l0 = 0.0996 m below the surface,
+# water depth 0.2822 m, channel 0.5810 m, free stream 1.0405 m/s (right to left), dt = 0.0001 s.
+name: square_l0_002075
+physics:
+  density: 1000.0
+  viscosity: 1.0e-06
+  gravity: [0.0, -9.81]
+particles: {spacing: 0.002075, radius_ratio: 2.1}
+time: {end: 1.0, dt: 0.0001, cfl: null}
+scheme:
+  free_surface: {beta: 0.97}
+  negative_pressure: allow
+  gradient_condition: 0.95
+  source_params: {alpha: 0.1, beta1: 0.01, beta2: 0.01, gamma: 0.97}
+  collision: {distance: null}
+  gradient: cmps
+  laplacian: high_order
+  viscosity: high_order
+  source: proposed
+domain:
+  min: [-0.2, -0.1]
+  max: [0.881, 0.8822]
+geometry:
+- type: fluid_block
+  min: [0.0, 0.0]
+  max: [0.581, 0.2822]
+  velocity: [-1.0405, 0.0]
+  name: water
+- type: square_body
+  center: [0.2656, 0.1328]
+  side: 0.0996
+  name: square
+- type: solid_block
+  min: [-0.0083, -0.00415]
+  max: [0.595525, 0.0]
+  kind: wall
+  name: floor
+- type: solid_block
+  min: [-0.0083, -0.0083]
+  max: [0.595525, -0.00415]
+  kind: dummy
+  name: floor_dummies
+boundaries:
+  inflow:
+    x: 0.581
+    velocity: [-1.0405, 0.0]
+    y_min: 0.0
+    y_max: 0.2822
+  outflow: {x: 0.0, side: min}
+  moving_floor:
+    shape: [floor, floor_dummies]
+    velocity: [-1.0405, 0.0]
+diagnostics:
+  every: 10
+  drag:
+    body: square
+    velocity: [-1.0405, 0.0]
+    length: 0.0996
+    average_from: 0.2
+  surface_profile:
+    times: [0.25, 0.5, 0.75, 1.0]
+    x_min: 0.0
+    x_max: 0.581
+output: {dir: out/square_l0_002075, every: 0.05}
+solver: {ksp_type: cg, pc_type: hypre, ksp_rtol: 1.0e-08}
