@@ -45,6 +45,11 @@ geometry:
   max: [0.6391, -0.0166]
   kind: dummy
   name: floor_dummies
+- type: solid_block
+  min: [0.581, 0.2822]
+  max: [0.6059, 0.581]
+  kind: wall
+  name: inlet_gate
 boundaries:
   inflow:
     x: 0.581

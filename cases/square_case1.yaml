@@ -43,6 +43,11 @@ geometry:
   max: [0.6972, -0.0332]
   kind: dummy
   name: floor_dummies
+- type: solid_block
+  min: [0.581, 0.1826]
+  max: [0.6308, 0.4814]
+  kind: wall
+  name: inlet_gate
 boundaries:
   inflow:
     x: 0.581

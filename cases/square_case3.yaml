@@ -43,6 +43,11 @@ geometry:
   max: [0.6972, -0.0332]
   kind: dummy
   name: floor_dummies
+- type: solid_block
+  min: [0.581, 0.2822]
+  max: [0.6308, 0.581]
+  kind: wall
+  name: inlet_gate
 boundaries:
   inflow:
     x: 0.581

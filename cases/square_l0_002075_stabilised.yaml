@@ -45,6 +45,11 @@ geometry:
   max: [0.595525, -0.00415]
   kind: dummy
   name: floor_dummies
+- type: solid_block
+  min: [0.581, 0.2822]
+  max: [0.587225, 0.583075]
+  kind: wall
+  name: inlet_gate
 boundaries:
   inflow:
     x: 0.581

@@ -44,6 +44,11 @@ geometry:
   max: [0.61005, -0.0083]
   kind: dummy
   name: floor_dummies
+- type: solid_block
+  min: [0.581, 0.2822]
+  max: [0.59345, 0.581]
+  kind: wall
+  name: inlet_gate
 boundaries:
   inflow:
     x: 0.581

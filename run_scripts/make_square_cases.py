@@ -12,7 +12,15 @@ every case, which keeps the cases comparable:
 * water depth = gap + side + "solid depth", the thesis's submergence of the body's
   top below the undisturbed surface (0.05, 0.15, 0.10 m for Cases 1, 2, 3);
 * the square's downstream face 13 l0 (Case 3; 14 l0 for the small square) from the
-  outlet, so the wake has as much room as the upstream flow has ahead of it.
+  outlet, so the wake has as much room as the upstream flow has ahead of it;
+* a gate above the inlet: a wall as wide as the inflow's columns (3 l0) from the
+  water's surface 0.3 m up. The body's drag must be balanced by a higher level
+  upstream (about ρg h Δh = F, Δh ≈ 4 cm at C_d = 2), and the starting surge rises
+  further; without the gate that water rose above the inflow's top (0.33–0.40 m
+  against 0.282 m at the inlet by t = 0.75–1 s, measured at l0 = 16.6, 8.3 and
+  4.15 mm) and spilled back over the inflow and off the end of the floor; at
+  l0 = 4.15 mm a particle above the inlet was stopped by the speed check at t = 0.95 s. With
+  the gate the inflow enters beneath it, as under a sluice.
 
 Particle counts (thesis in brackets): Case 1 376 (369), Case 2 586 (579), Case 3
 and square_546 559 (546), square_2281 at l0 = 0.0083 m 2236 (2281): within 2.5%.
@@ -89,6 +97,7 @@ def channel(name, l0, side_cells, submergence_cells, speed, dt, scheme, comment,
     side = side_cells * l0
     buffer = 3  # inflow columns: ⌈r_e/l0⌉ at r_e = 2.1 l0
     floor_lo, floor_hi = -4 * l0, length + (buffer + 4) * l0
+    gate_rows = round(0.3 / l0)
     sch = {"free_surface": {"beta": 0.97}, "negative_pressure": "clamp", "gradient_condition": None,
            "source_params": {}, "collision": {"distance": None}}
     sch.update(scheme)
@@ -109,6 +118,8 @@ def channel(name, l0, side_cells, submergence_cells, speed, dt, scheme, comment,
              "name": "floor"},
             {"type": "solid_block", "min": [r(floor_lo), r(-4 * l0)], "max": [r(floor_hi), r(-2 * l0)],
              "kind": "dummy", "name": "floor_dummies"},
+            {"type": "solid_block", "min": [r(length), r(height)], "max": [r(length + buffer * l0),
+             r(height + gate_rows * l0)], "kind": "wall", "name": "inlet_gate"},
         ],
         "boundaries": {
             "inflow": {"x": r(length), "velocity": [-speed, 0.0], "y_min": 0.0, "y_max": r(height)},
