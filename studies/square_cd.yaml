@@ -1,7 +1,7 @@
 # Drag coefficient of the square (thesis §4.2) against run time: the stabilised
 # proposed model (cases/square_*_stabilised.yaml, beyond the thesis; the thesis's own
 # model stops at t ~ 0.1 s in this code) at l0 = 16.6, 8.3, 4.15 and 2.075 mm,
-# dt = 1e-4 s, the full 1 s on 2 ranks (the finest run takes about 40 minutes on this
+# dt = 1e-4 s, the full 1 s on 2 ranks (the finest run took 32 minutes on this
 # 2-core machine); mean C_d over 0.2-1.0 s (diagnostics.drag.average_from = 0.2,
 # run.json mean_cd).
 # Error: |mean C_d - that of the finest run| (metric cd_finest); each run's mean_cd is
