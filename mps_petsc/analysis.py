@@ -81,8 +81,9 @@ class DragRow:
 
 def drag(outdir: str, interval: float = 0.1) -> tuple[list[DragRow], DragRow]:
     """C_d from diagnostics.csv (sampled every ``diagnostics.every`` steps) in
-    intervals of ``interval`` seconds from the start of run.json's averaging window,
-    and over the whole window. The sampled mean differs from run.json's ``mean_cd``,
+    intervals of ``interval`` seconds from the start of run.json's averaging window
+    (the last one closed at the window's end, and shorter if the window is not a
+    whole number of intervals), and over the whole window. The sampled mean differs from run.json's ``mean_cd``,
     which weights every step, by the sampling alone. A trend across the intervals
     says the window is not yet a steady state; the standard deviation, how noisy the
     force is from one sample to the next."""
@@ -97,9 +98,10 @@ def drag(outdir: str, interval: float = 0.1) -> tuple[list[DragRow], DragRow]:
     keep = (t >= lo - 1e-12) & (t <= hi + 1e-12)
     t, cd = t[keep], cd[keep]
     rows = []
-    edges = np.arange(lo, hi + 1e-9, interval)
-    for a, b in zip(edges[:-1], edges[1:]):
-        m = (t >= a - 1e-12) & (t < b - 1e-12)
+    edges = list(np.arange(lo, hi - 1e-9, interval)) + [hi]  # the last interval may be shorter
+    for k, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        last = k == len(edges) - 2  # closed at the window's end, so no sample is left out
+        m = (t >= a - 1e-12) & ((t <= b + 1e-12) if last else (t < b - 1e-12))
         if m.any():
             rows.append(DragRow(float(a), float(b), float(cd[m].mean()), float(cd[m].std()), int(m.sum())))
     whole = DragRow(float(lo), float(hi), float(cd.mean()) if cd.size else float("nan"),

@@ -21,12 +21,22 @@ def test_drag_intervals_are_the_means_of_their_samples(tmp_path):
     rows, whole = analysis.drag(str(tmp_path), 0.1)
     assert [r.start for r in rows] == pytest.approx([0.2 + 0.1 * k for k in range(8)])
     assert [r.end for r in rows] == pytest.approx([0.3 + 0.1 * k for k in range(8)])
-    # 10 samples per interval, alternating ±0.5 about the level: mean = level, std = 0.5
-    assert [r.samples for r in rows] == [10] * 8
-    assert [r.mean_cd for r in rows] == pytest.approx([1.0, 1.0, 1.0, 3.0, 3.0, 3.0, 3.0, 3.0])
-    assert [r.std_cd for r in rows] == pytest.approx([0.5] * 8)
+    # 10 samples per interval, alternating ±0.5 about the level: mean = level, std = 0.5;
+    # the last interval is closed and holds t = 0.9 … 1.0, 11 samples, six of them +0.5
+    assert [r.samples for r in rows] == [10] * 7 + [11]
+    assert [r.mean_cd for r in rows] == pytest.approx([1.0, 1.0, 1.0, 3.0, 3.0, 3.0, 3.0, 3.0 + 0.5 / 11])
+    assert [r.std_cd for r in rows[:7]] == pytest.approx([0.5] * 7)
+    assert sum(r.samples for r in rows) == whole.samples  # every sample in one interval
     window = cd[times >= 0.2 - 1e-12]  # t = 0.2 … 1.0, 81 samples
     assert whole.samples == 81 and whole.mean_cd == pytest.approx(window.mean())
+
+
+def test_drag_last_interval_may_be_shorter(tmp_path):
+    times = np.round(np.arange(0, 101) * 0.01, 10)
+    write_run(tmp_path, times, np.ones(101), [0.2, None])
+    rows, whole = analysis.drag(str(tmp_path), 0.3)  # 0.2–0.5, 0.5–0.8, 0.8–1.0
+    assert [r.end for r in rows] == pytest.approx([0.5, 0.8, 1.0])
+    assert [r.samples for r in rows] == [30, 30, 21] and whole.samples == 81
 
 
 def test_drag_cli_rejects_a_run_without_drag(tmp_path, capsys):
