@@ -62,7 +62,7 @@ PROPOSED = {"gradient": "cmps", "laplacian": "high_order", "viscosity": "high_or
 #   weakly compressible model keeps its sound speed). With τ = 2.24 ms held fixed,
 #   l0/τ falls below the stream speed at l0 = 2.075 mm and the inflow's columns
 #   compress the fluid at the inlet's floor corner to n*/n0 = 2 by t = 0.035 s
-#   (measured; τ = 1.12 or 0.56 ms runs on);
+#   (measured; with τ = 1.12 or 0.56 ms it ran past t = 0.06 s, as far as it was run);
 # * collision at 0.5 l0 (as the dam break): without it, pnd collapse by 0.27 s;
 # * buffered outlet (boundaries.Outflow): the deleting outlet drains the channel;
 # * drag by surface pressure (forces): the original gradient's pair share is no force.
