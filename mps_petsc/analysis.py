@@ -74,7 +74,7 @@ def hydrostatic(outdir: str) -> list[HydrostaticRow]:
 class DragRow:
     start: float
     end: float
-    mean_cd: float  # mean of the sampled C_d over [start, end)
+    mean_cd: float  # mean of the sampled C_d over [start, end) ([start, end] for the last)
     std_cd: float  # its standard deviation over the samples: the step-to-step noise
     samples: int
 
@@ -83,10 +83,10 @@ def drag(outdir: str, interval: float = 0.1) -> tuple[list[DragRow], DragRow]:
     """C_d from diagnostics.csv (sampled every ``diagnostics.every`` steps) in
     intervals of ``interval`` seconds from the start of run.json's averaging window
     (the last one closed at the window's end, and shorter if the window is not a
-    whole number of intervals), and over the whole window. The sampled mean differs from run.json's ``mean_cd``,
-    which weights every step, by the sampling alone. A trend across the intervals
-    says the window is not yet a steady state; the standard deviation, how noisy the
-    force is from one sample to the next."""
+    whole number of intervals), and over the whole window. The sampled mean differs
+    from run.json's ``mean_cd``, which weights every step, by the sampling alone. A
+    trend across the intervals says the window is not yet a steady state; the
+    standard deviation, how noisy the force is from one sample to the next."""
     with open(f"{outdir}/run.json") as f:
         window = json.load(f).get("cd_window") or [0.0, None]
     data = np.genfromtxt(f"{outdir}/diagnostics.csv", delimiter=",", names=True)
