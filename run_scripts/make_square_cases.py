@@ -67,8 +67,7 @@ PROPOSED = {"gradient": "cmps", "laplacian": "high_order", "viscosity": "high_or
 # * buffered outlet (boundaries.Outflow): the deleting outlet drains the channel;
 # * drag by surface pressure (forces): the original gradient's pair share is no force.
 STABILISED = {"gradient": "original", "laplacian": "original", "viscosity": "original", "source": "proposed",
-              "source_params": {"alpha": 0.1, "beta1": 0.01, "beta2": 0.01, "gamma": 0.97,
-                                "relaxation_time": 2.24e-3},
+              "source_params": {"alpha": 0.1, "beta1": 0.01, "beta2": 0.01, "gamma": 0.97},  # + tau_for(l0)
               "negative_pressure": "allow", "gradient_condition": 0.95,
               "collision": {"distance": 0.5, "restitution": 0.2}}
 
