@@ -2,7 +2,9 @@
 and the drag coefficient's course in time.
 
 ``python -m mps_petsc.analysis hydrostatic OUTDIR`` prints one line per snapshot;
-``python -m mps_petsc.analysis drag OUTDIR [INTERVAL]`` one line per interval (s).
+``python -m mps_petsc.analysis drag OUTDIR [INTERVAL]`` one line per interval (s);
+``python -m mps_petsc.analysis body_pressure OUTDIR`` the pressure on each face of the
+body, averaged over the snapshots in the drag window.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import h5py
 import numpy as np
 import yaml
 
-from .particles import FLUID
+from .particles import BODY, FLUID
 
 
 @dataclass
@@ -109,7 +111,77 @@ def drag(outdir: str, interval: float = 0.1) -> tuple[list[DragRow], DragRow]:
     return rows, whole
 
 
-USAGE = "usage: python -m mps_petsc.analysis hydrostatic OUTDIR | drag OUTDIR [INTERVAL_S]\n"
+@dataclass
+class FaceRow:
+    face: str  # "upstream", "downstream", or the outward normal ("+y", "-y", ...)
+    mean_cp: float  # mean over the snapshots of the face's mean C_p
+    std_cp: float  # standard deviation over the snapshots of the face's mean C_p
+    cd_share: float  # this face's contribution to C_d: −(l0/L) Σ_face C_p (n·V̂)
+
+
+def body_pressure(outdir: str) -> tuple[list[FaceRow], int]:
+    """The pressure on each face of the drag body, from the snapshots in particles.h5
+    whose time is in the drag window (from ``diagnostics.drag.average_from``).
+
+    Each particle of the body's outer ring stands for l0 of its face, a corner for
+    l0 of each of its two faces (as ``drag.method: surface_pressure``, mps_petsc.forces).
+    A face's pressure coefficient is taken against the undisturbed hydrostatic
+    pressure, the level being the top of the first fluid block h:
+
+        C_p = (P − ρ g (h − y)) / (½ ρ |V|²),
+
+    so the upstream face's C_p holds both the stagnation pressure and the rise of the
+    level upstream, and the downstream face's C_p the base pressure and the fall of
+    the level behind. A face's share of C_d is −(l0/L) Σ_face C_p (n·V̂); opposite
+    faces hold particles at the same heights, so the hydrostatic parts cancel and the
+    shares sum to the snapshot's C_d by surface pressure. Returns the rows and the number of snapshots used."""
+    with h5py.File(f"{outdir}/particles.h5") as f:
+        case = yaml.safe_load(f.attrs["case"])
+        drag_cfg = (case.get("diagnostics") or {}).get("drag")
+        if not drag_cfg:
+            raise ValueError(f"{outdir}: the case has no diagnostics.drag")
+        body = next(s for s in case["geometry"] if s.get("name") == drag_cfg["body"])
+        if body["type"] != "square_body":
+            raise ValueError(f"{outdir}: body {drag_cfg['body']!r} is a {body['type']}, not a square_body")
+        l0 = case["particles"]["spacing"]
+        rho = case["physics"]["density"]
+        g = float(np.hypot(*case["physics"]["gravity"]))
+        h = next(s for s in case["geometry"] if s["type"] == "fluid_block")["max"][1]
+        V = np.asarray(drag_cfg["velocity"], dtype=float)
+        speed = float(np.hypot(*V))
+        q, L = 0.5 * rho * speed**2, drag_cfg.get("length") or body["side"]
+        centre, ring = np.asarray(body["center"]), body["side"] / 2 - l0 / 2
+        t_from = drag_cfg.get("average_from") or 0.0
+        faces = {}  # (axis, sign) -> per-snapshot (mean C_p, C_d share)
+        used = 0
+        snaps = f["snapshots"]
+        for k in sorted(snaps, key=int):
+            s = snaps[k]
+            if s.attrs["time"] < t_from - 1e-12:
+                continue
+            b = s["kind"][:] == BODY
+            x, p = s["position"][:][b], s["pressure"][:][b]
+            d = x - centre
+            cp = (p - rho * g * (h - x[:, 1])) / q
+            used += 1
+            for axis in (0, 1):
+                for sign in (1.0, -1.0):
+                    on = sign * d[:, axis] > ring - 0.25 * l0
+                    share = -l0 * cp[on].sum() * sign * V[axis] / speed / L
+                    faces.setdefault((axis, sign), []).append((cp[on].mean(), share))
+    if not used:
+        raise ValueError(f"{outdir}: no snapshot at t >= {t_from} s (the drag window)")
+    rows = []
+    for (axis, sign), v in faces.items():
+        v = np.array(v)
+        dot = sign * V[axis]
+        name = "upstream" if dot < 0 else "downstream" if dot > 0 else ("+" if sign > 0 else "-") + "xy"[axis]
+        rows.append(FaceRow(name, float(v[:, 0].mean()), float(v[:, 0].std()), float(v[:, 1].mean())))
+    return rows, used
+
+
+USAGE = ("usage: python -m mps_petsc.analysis hydrostatic OUTDIR | drag OUTDIR [INTERVAL_S]"
+         " | body_pressure OUTDIR\n")
 
 
 def main(argv=None) -> int:
@@ -127,6 +199,19 @@ def main(argv=None) -> int:
         print("|---|---|---|---|")
         for r in rows + [whole]:
             print(f"| {r.start:.2f}–{r.end:.2f} | {r.mean_cd:.3f} | {r.std_cd:.3f} | {r.samples} |")
+        return 0
+    if len(argv) == 2 and argv[0] == "body_pressure":
+        try:
+            rows, used = body_pressure(argv[1])
+        except (OSError, ValueError) as e:
+            sys.stderr.write(f"mps_petsc.analysis: error: {e}\n")
+            return 2
+        print(f"{used} snapshots; C_p against the undisturbed hydrostatic pressure")
+        print("| face | mean C_p | std of C_p | share of C_d |")
+        print("|---|---|---|---|")
+        for r in rows:
+            print(f"| {r.face} | {r.mean_cp:+.3f} | {r.std_cp:.3f} | {r.cd_share:+.3f} |")
+        print(f"| all | | | {sum(r.cd_share for r in rows):+.3f} |")
         return 0
     if len(argv) != 2 or argv[0] != "hydrostatic":
         sys.stderr.write(USAGE)

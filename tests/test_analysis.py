@@ -45,3 +45,63 @@ def test_drag_cli_rejects_a_run_without_drag(tmp_path, capsys):
     assert analysis.main(["drag", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "no cd column" in err and len(err.strip().splitlines()) == 1
+
+
+def write_square_snapshots(path, cp_of, times):
+    """particles.h5 holding a 4 × 4 square body (l0 = 0.1, centre (1, 1), flow along −x)
+    whose pressure is hydrostatic plus q·cp_of(dx, dy), one snapshot per time."""
+    import h5py
+    import yaml
+
+    l0, rho, g, speed, h = 0.1, 1000.0, 9.81, 2.0, 1.5
+    case = {"particles": {"spacing": l0}, "physics": {"density": rho, "gravity": [0.0, -g]},
+            "geometry": [{"type": "fluid_block", "min": [0.0, 0.0], "max": [3.0, h]},
+                         {"type": "square_body", "center": [1.0, 1.0], "side": 4 * l0, "name": "sq"}],
+            "diagnostics": {"drag": {"body": "sq", "velocity": [-speed, 0.0], "length": 4 * l0,
+                                     "average_from": 0.2}}}
+    off = (np.arange(4) - 1.5) * l0
+    pos = np.array([(1.0 + a, 1.0 + b) for a in off for b in off])
+    q = 0.5 * rho * speed**2
+    with h5py.File(path / "particles.h5", "w") as f:
+        f.attrs["case"] = yaml.safe_dump(case)
+        for k, t in enumerate(times):
+            s = f.create_group(f"snapshots/{k}")
+            s.attrs["time"] = t
+            d = pos - (1.0, 1.0)
+            cp = np.array([cp_of(dx, dy) for dx, dy in d]) if t >= 0.2 else np.full(len(pos), 50.0)
+            s["kind"] = np.full(len(pos), analysis.BODY, dtype=np.int8)
+            s["position"] = pos
+            s["pressure"] = rho * g * (h - pos[:, 1]) + q * cp
+    return q
+
+
+def test_body_pressure_face_means_and_shares(tmp_path):
+    """Upstream (+x) face C_p = 1, downstream −1, the middle of the ±y faces −0.5: the
+    y faces' means hold their corners (one of each), and the shares sum to 2."""
+    def cp_of(dx, dy):
+        if dx > 0.1:
+            return 1.0
+        if dx < -0.1:
+            return -1.0
+        return -0.5 if abs(dy) > 0.1 else 7.0  # the inner 2 × 2 is not on the ring
+
+    write_square_snapshots(tmp_path, cp_of, [0.0, 0.1, 0.2, 0.3])
+    rows, used = analysis.body_pressure(str(tmp_path))
+    assert used == 2  # the snapshots before average_from (t < 0.2) are left out
+    by = {r.face: r for r in rows}
+    assert set(by) == {"upstream", "downstream", "+y", "-y"}
+    assert by["upstream"].mean_cp == pytest.approx(1.0) and by["downstream"].mean_cp == pytest.approx(-1.0)
+    assert by["+y"].mean_cp == pytest.approx(-0.25) and by["-y"].mean_cp == pytest.approx(-0.25)
+    assert by["upstream"].std_cp == pytest.approx(0.0, abs=1e-12)
+    assert by["upstream"].cd_share == pytest.approx(1.0) and by["downstream"].cd_share == pytest.approx(1.0)
+    assert by["+y"].cd_share == pytest.approx(0.0, abs=1e-12)
+    assert sum(r.cd_share for r in rows) == pytest.approx(2.0)
+
+
+def test_body_pressure_needs_a_drag_body(tmp_path):
+    import h5py
+
+    with h5py.File(tmp_path / "particles.h5", "w") as f:
+        f.attrs["case"] = "particles: {spacing: 0.1}\ngeometry: []\ndiagnostics: {}\n"
+    with pytest.raises(ValueError, match="no diagnostics.drag"):
+        analysis.body_pressure(str(tmp_path))
