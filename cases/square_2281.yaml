@@ -3,7 +3,8 @@
 # negative pressure allowed, gradient condition (3.7) at 0.95 n0, on the CMPS gradient and HL/HV. Thesis: 1 s, mean Cd 2.1.
 # Channel design and particle counts: run_scripts/make_square_cases.py (this file is written by it).
 # l0 = 0.0083 m, square side 0.0996 m (12 l0), top 12 l0 = 0.0996 m below the surface,
-# water depth 0.2822 m, channel 0.5810 m, free stream 1.0405 m/s (right to left), dt = 0.0001 s.
+# water depth 0.2822 m, channel 0.5810 m, free stream 1.0405 m/s (right to left), dt = 0.0001 s,
+# blockage (side / depth) 35%.
 name: square_2281
 physics:
   density: 1000.0

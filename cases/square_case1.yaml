@@ -2,7 +2,8 @@
 # CMPS + HS + HL + HV + ECS, negative pressure clamped. Thesis: survived 495 ms (dt 1e-3) / 189 ms (dt 1e-4), mean Cd 0.47 / 0.62.
 # Channel design and particle counts: run_scripts/make_square_cases.py (this file is written by it).
 # l0 = 0.0166 m, square side 0.0498 m (3 l0), top 3 l0 = 0.0498 m below the surface,
-# water depth 0.1826 m, channel 0.5810 m, free stream 2.081 m/s (right to left), dt = 0.001 s.
+# water depth 0.1826 m, channel 0.5810 m, free stream 2.081 m/s (right to left), dt = 0.001 s,
+# blockage (side / depth) 27%.
 name: square_case1
 physics:
   density: 1000.0

@@ -2,7 +2,8 @@
 # CMPS + HS + HL + HV + ECS. Thesis: survived 873 ms / 54 ms, mean Cd 0.47 / 4.95.
 # Channel design and particle counts: run_scripts/make_square_cases.py (this file is written by it).
 # l0 = 0.0166 m, square side 0.0498 m (3 l0), top 9 l0 = 0.1494 m below the surface,
-# water depth 0.2822 m, channel 0.5810 m, free stream 1.0405 m/s (right to left), dt = 0.001 s.
+# water depth 0.2822 m, channel 0.5810 m, free stream 1.0405 m/s (right to left), dt = 0.001 s,
+# blockage (side / depth) 18%.
 name: square_case2
 physics:
   density: 1000.0

@@ -2,7 +2,8 @@
 # CMPS + HS + HL + HV + ECS. Thesis: survived 72 ms / 63 ms, mean Cd 4.31 / 17.06.
 # Channel design and particle counts: run_scripts/make_square_cases.py (this file is written by it).
 # l0 = 0.0166 m, square side 0.0996 m (6 l0), top 6 l0 = 0.0996 m below the surface,
-# water depth 0.2822 m, channel 0.5810 m, free stream 1.0405 m/s (right to left), dt = 0.001 s.
+# water depth 0.2822 m, channel 0.5810 m, free stream 1.0405 m/s (right to left), dt = 0.001 s,
+# blockage (side / depth) 35%.
 name: square_case3
 physics:
   density: 1000.0

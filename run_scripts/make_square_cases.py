@@ -25,7 +25,8 @@ every case, which keeps the cases comparable:
 Particle counts (thesis in brackets): Case 1 376 (369), Case 2 586 (579), Case 3
 and square_546 559 (546), square_2281 at l0 = 0.0083 m 2236 (2281): within 2.5%.
 Finer, beyond the thesis: 8944 at l0 = 4.15 mm and 35 776 at 2.075 mm (the same
-channel).
+channel). The deep channel (square_deep_*; 20 % blockage, 1.59 m long, 0.5 m deep):
+2844 at 16.6 mm, 11 376 at 8.3 mm, 45 504 at 4.15 mm.
 """
 
 from __future__ import annotations
@@ -84,14 +85,19 @@ def r(v: float) -> float:
     return round(v, 10)
 
 
-def channel(name, l0, side_cells, submergence_cells, speed, dt, scheme, comment, end=1.0, stabilised=False):
+def channel(name, l0, side_cells, submergence_cells, speed, dt, scheme, comment, end=1.0, stabilised=False,
+            length_cells=35, gap_cells=5, downstream_cells=None):
     """A case dict for a square of side ``side_cells`` l0 whose top is
-    ``submergence_cells`` l0 below the surface, in the shared channel design."""
+    ``submergence_cells`` l0 below the surface, in the shared channel design. The
+    channel's length, the gap under the square and the distance from the outlet to
+    the square's downstream face are given in cells of the thesis spacing (16.6 mm)."""
     scale = round(0.0166 / l0)  # 1 at the thesis spacing, 2 at half of it
-    nx, gap = 35 * scale, 5 * scale
+    nx, gap = length_cells * scale, gap_cells * scale
     depth = gap + side_cells + submergence_cells
     length, height = nx * l0, depth * l0
-    downstream = (13 if side_cells == 6 * scale else 14) * scale
+    if downstream_cells is None:
+        downstream_cells = 13 if side_cells == 6 * scale else 14
+    downstream = downstream_cells * scale
     x0, y0 = downstream * l0, gap * l0
     side = side_cells * l0
     buffer = 3  # inflow columns: ⌈r_e/l0⌉ at r_e = 2.1 l0
@@ -137,7 +143,8 @@ def channel(name, l0, side_cells, submergence_cells, speed, dt, scheme, comment,
     head = (f"# {comment}\n# Channel design and particle counts: run_scripts/make_square_cases.py (this file is "
             f"written by it).\n# l0 = {l0} m, square side {side:.4f} m ({side_cells} l0), top {submergence_cells} l0 "
             f"= {submergence_cells * l0:.4f} m below the surface,\n# water depth {height:.4f} m, channel "
-            f"{length:.4f} m, free stream {speed} m/s (right to left), dt = {dt} s.\n")
+            f"{length:.4f} m, free stream {speed} m/s (right to left), dt = {dt} s,\n# blockage (side / depth) "
+            f"{side_cells / depth:.0%}.\n")
     return head, case
 
 
@@ -187,6 +194,19 @@ def main():
         write(f"square_{tag}_stabilised.yaml", *channel(
             f"square_{tag}_stabilised", sp, 6 * k, 6 * k, 1.0405, 1.0e-4, scheme,
             f"Case 3's set-up ({thesis}), l0 = {sp} m, the proposed model stabilised." + note, stabilised=True))
+
+    # A deep channel, beyond the thesis: the same square, submergence and model, with
+    # the blockage cut from 35 % to 20 % (gap under the square 0.3 m, depth 0.5 m) and
+    # 10 sides of wake (1.59 m long). In the thesis's channel the drag is carried by
+    # the level difference it raises across a 35 %-blocked section; this one says how
+    # much of C_d is the channel's.
+    for tag, sp in (("546", 0.0166), ("2281", 0.0083), ("l0_00415", 0.00415)):
+        k = round(0.0166 / sp)
+        scheme = dict(STABILISED, source_params=dict(STABILISED["source_params"], relaxation_time=tau_for(sp)))
+        write(f"square_deep_{tag}_stabilised.yaml", *channel(
+            f"square_deep_{tag}_stabilised", sp, 6 * k, 6 * k, 1.0405, 1.0e-4, scheme,
+            f"Case 3's square and submergence ({thesis}) in a deep channel (20 % blockage), l0 = {sp} m, the "
+            "proposed model stabilised." + note, stabilised=True, length_cells=96, gap_cells=18, downstream_cells=60))
 
 
 if __name__ == "__main__":

@@ -37,10 +37,13 @@ def fluid_count(case_path) -> dict:
 
 @pytest.mark.parametrize("name, fluid, body", [("square_case1", 376, 8), ("square_case2", 586, 8),
                                                 ("square_case3", 559, 20), ("square_546", 559, 20),
-                                                ("square_2281", 2236, 44)])
+                                                ("square_2281", 2236, 44),
+                                                ("square_deep_546_stabilised", 2844, 20),
+                                                ("square_deep_2281_stabilised", 11376, 44)])
 def test_channel_particle_counts(name, fluid, body):
     """Counts stated in make_square_cases.py (the thesis's 369, 579, 546, 546, 2281
-    within 2.5 %); the square's outer ring is body, its inside dummy."""
+    within 2.5 %; the deep channel 96 × 30 cells less the square's 36, and 4× that at
+    half the spacing); the square's outer ring is body, its inside dummy."""
     counts, g = fluid_count(CASES / f"{name}.yaml")
     assert counts[FLUID] == fluid and counts[BODY] == body
     assert len(np.unique(g["id"])) == len(g["id"])
