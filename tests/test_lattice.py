@@ -74,3 +74,33 @@ def test_periodic_still_tank_stays_still(tmp_path):
     assert rows[-1].time == pytest.approx(1.0)
     assert max(r.max_drift for r in rows) < 0.5
     assert all(abs(r.mean_rel_error) < 0.01 for r in rows if r.time > 0.15)
+
+
+# The walled tank with the Tanaka–Masunaga gradient (eq. 2.34, pair force φ_i + φ_j,
+# no P-hat): measured at 10 mm, largest drift over 1 s 0.107 l0 (original source),
+# 0.362 l0 (Tanaka–Masunaga source), 0.102 l0 (Kondo–Koshizuka with alpha = beta =
+# 0.5), the bottom row at most 3.8 %, 2.2 %, 4.1 % off after settling
+# (run_scripts/still_water_sources.py, which also runs 5 mm). Kondo–Koshizuka's
+# printed alpha = 1 makes the PPE undo the whole one-step pnd change, and under this
+# gradient the pressure then alternates from step to step (±90 % of ρgh, measured);
+# alpha = beta = 0.5 halves that gain.
+TM_GRADIENT_SOURCES = {
+    "original": [],
+    "tanaka_masunaga": ["scheme.source=tanaka_masunaga", "scheme.source_params={}"],
+    "kondo_koshizuka": ["scheme.source=kondo_koshizuka", "scheme.source_params={alpha: 0.5, beta: 0.5}"],
+}
+
+
+@pytest.mark.parametrize("source", sorted(TM_GRADIENT_SOURCES))
+def test_walled_still_tank_with_tanaka_masunaga_gradient(tmp_path, source):
+    """Notes §4 in the walled tank on the triangular lattice with the Tanaka–Masunaga
+    gradient: every particle within 0.5 l0 of its start over 1 s, and the bottom-row
+    mean pressure within 5 % of ρg(h − y) at every snapshot after settling (0.15 s)."""
+    out = tmp_path / source
+    proc = run_program([TRI_TANK, f"output.dir={out}", "scheme.gradient=tanaka_masunaga",
+                        *TM_GRADIENT_SOURCES[source]])
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = hydrostatic(str(out))
+    assert rows[-1].time == pytest.approx(1.0)
+    assert max(r.max_drift for r in rows) < 0.5, [r.max_drift for r in rows]
+    assert all(abs(r.mean_rel_error) < 0.05 for r in rows if r.time > 0.15), rows
