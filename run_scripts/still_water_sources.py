@@ -55,8 +55,9 @@ def run_one(out, gradient, source, mm):
     proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT)
     wall = time.time() - t0
     info = json.load(open(os.path.join(out, "run.json")))
-    status = info["status"] if proc.returncode == 0 else (
-        f"{info['status']} at t = {info['time']:.3g} s: {(info.get('failure') or {}).get('quantity', info.get('reason'))}")
+    failure = info.get("failure") or {}
+    status = info["status"] if proc.returncode == 0 else (  # the breach's time, not the last good state's
+        f"{info['status']} at t = {failure.get('time', info['time']):.3g} s: {failure.get('quantity', info.get('reason'))}")
     rows = hydrostatic(out)
     settled = [r for r in rows if r.time > 0.15]
     return {
