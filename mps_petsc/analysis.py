@@ -17,6 +17,7 @@ import h5py
 import numpy as np
 import yaml
 
+from .forces import ring_normals
 from .particles import BODY, FLUID
 
 
@@ -134,7 +135,8 @@ def body_pressure(outdir: str) -> tuple[list[FaceRow], int]:
     level upstream, and the downstream face's C_p the base pressure and the fall of
     the level behind. A face's share of C_d is −(l0/L) Σ_face C_p (n·V̂); opposite
     faces hold particles at the same heights, so the hydrostatic parts cancel and the
-    shares sum to the snapshot's C_d by surface pressure. Returns the rows and the number of snapshots used."""
+    shares sum to the snapshot's C_d by surface pressure. Returns the rows and the
+    number of snapshots used."""
     with h5py.File(f"{outdir}/particles.h5") as f:
         case = yaml.safe_load(f.attrs["case"])
         drag_cfg = (case.get("diagnostics") or {}).get("drag")
@@ -150,7 +152,7 @@ def body_pressure(outdir: str) -> tuple[list[FaceRow], int]:
         V = np.asarray(drag_cfg["velocity"], dtype=float)
         speed = float(np.hypot(*V))
         q, L = 0.5 * rho * speed**2, drag_cfg.get("length") or body["side"]
-        centre, ring = np.asarray(body["center"]), body["side"] / 2 - l0 / 2
+        centre = np.asarray(body["center"])
         t_from = drag_cfg.get("average_from") or 0.0
         faces = {}  # (axis, sign) -> per-snapshot (mean C_p, C_d share)
         used = 0
@@ -161,12 +163,12 @@ def body_pressure(outdir: str) -> tuple[list[FaceRow], int]:
                 continue
             b = s["kind"][:] == BODY
             x, p = s["position"][:][b], s["pressure"][:][b]
-            d = x - centre
+            normal = ring_normals(x - centre, body["side"], l0)
             cp = (p - rho * g * (h - x[:, 1])) / q
             used += 1
             for axis in (0, 1):
                 for sign in (1.0, -1.0):
-                    on = sign * d[:, axis] > ring - 0.25 * l0
+                    on = normal[:, axis] == sign
                     share = -l0 * cp[on].sum() * sign * V[axis] / speed / L
                     faces.setdefault((axis, sign), []).append((cp[on].mean(), share))
     if not used:

@@ -38,6 +38,14 @@ from . import geometry
 from .particles import BODY
 
 
+def ring_normals(d: np.ndarray, side: float, l0: float) -> np.ndarray:
+    """Outward face normals of a square body's particles at offsets ``d`` from its
+    centre: (±1, 0) or (0, ±1) on the outer ring's faces, both at a corner (which
+    stands for l0 of each of its two faces), zero inside the ring."""
+    ring = side / 2 - l0 / 2  # offset of the outer ring's centres
+    return np.where(np.abs(d) > ring - 0.25 * l0, np.sign(d), 0.0)
+
+
 @dataclass
 class BodyForce:
     """Which particles form the body, and the force of the last step on this rank."""
@@ -65,9 +73,7 @@ class BodyForce:
         """−l0 Σ P_j n_j over this rank's owned particles of the body's outer ring."""
         n = ps.n_own
         mine = self.members(ps)[:n]
-        d = ps["position"][:n][mine] - self.centre
-        ring = self.side / 2 - self.l0 / 2  # offset of the outer ring's centres
-        normal = np.where(np.abs(d) > ring - 0.25 * self.l0, np.sign(d), 0.0)
+        normal = ring_normals(ps["position"][:n][mine] - self.centre, self.side, self.l0)
         return -self.l0 * (ps["pressure"][:n][mine][:, None] * normal).sum(axis=0)
 
     def members(self, ps) -> np.ndarray:

@@ -108,9 +108,9 @@ class KondoKoshizuka(Source):
     gradient's displacement changes the pnd by more than the Laplacian predicts, that
     gain overshoots: with the Tanaka–Masunaga gradient (eq. 2.34) in the still tank the
     bottom-row pressure alternates from step to step between about +90 % and −90 % of
-    ρgh (measured, walled triangular tank, l0 = 10 mm; ±2 % with the original
-    gradient). α = β = 0.5 halves the gain and keeps it within 4 % of ρgh with
-    that gradient (run_scripts/still_water_sources.py)."""
+    ρgh (measured, walled triangular tank, l0 = 10 mm; about ±2 % with the original
+    gradient in the square tank). α = β = 0.5 halves the gain and keeps it within
+    4 % of ρgh with that gradient (run_scripts/still_water_sources.py)."""
 
     PARAMS: dict = {"alpha": 1.0, "beta": 1.0, "gamma": 0.2}
     needs_n_history = True
