@@ -197,9 +197,10 @@ def main():
 
     # A deep channel, beyond the thesis: the same square, submergence and model, with
     # the blockage cut from 35 % to 20 % (gap under the square 0.3 m, depth 0.5 m) and
-    # 10 sides of wake (1.59 m long). In the thesis's channel the drag is carried by
-    # the level difference it raises across a 35 %-blocked section; this one says how
-    # much of C_d is the channel's.
+    # 10 sides of wake (1.59 m long), to say how much of C_d is the channel's. Measured
+    # (README): C_d is lower here (1.32 against 1.72 at 16.6 mm), and the level still
+    # stands 4–7 cm higher upstream, a head several times the body's drag, so most of
+    # it is carried by the channel's ends, not the body.
     for tag, sp in (("546", 0.0166), ("2281", 0.0083), ("l0_00415", 0.00415)):
         k = round(0.0166 / sp)
         scheme = dict(STABILISED, source_params=dict(STABILISED["source_params"], relaxation_time=tau_for(sp)))

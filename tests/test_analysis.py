@@ -72,7 +72,6 @@ def write_square_snapshots(path, cp_of, times):
             s["kind"] = np.full(len(pos), analysis.BODY, dtype=np.int8)
             s["position"] = pos
             s["pressure"] = rho * g * (h - pos[:, 1]) + q * cp
-    return q
 
 
 def test_body_pressure_face_means_and_shares(tmp_path):
