@@ -118,6 +118,7 @@ class FaceRow:
     mean_cp: float  # mean over the snapshots of the face's mean C_p
     std_cp: float  # standard deviation over the snapshots of the face's mean C_p
     cd_share: float  # this face's contribution to C_d: −(l0/L) Σ_face C_p (n·V̂)
+    fluid_cp: tuple  # mean C_p of the fluid in front of the face, rows 1, 2 (nan where none)
 
 
 def body_pressure(outdir: str) -> tuple[list[FaceRow], int]:
@@ -135,8 +136,14 @@ def body_pressure(outdir: str) -> tuple[list[FaceRow], int]:
     level upstream, and the downstream face's C_p the base pressure and the fall of
     the level behind. A face's share of C_d is −(l0/L) Σ_face C_p (n·V̂); opposite
     faces hold particles at the same heights, so the hydrostatic parts cancel and the
-    shares sum to the snapshot's C_d by surface pressure. Returns the rows and the
-    number of snapshots used."""
+    shares sum to the snapshot's C_d by surface pressure.
+
+    Beside each face, the mean C_p of the fluid in front of it, over the face's span
+    (tangential offset within L/2 of the centre), in two rows: 0 < s ≤ l0 and
+    l0 < s ≤ 2 l0, s the distance out from the face. A gradient whose pair force on
+    the body reads the fluid's pressure as well as the ring's (pair reaction) sees
+    these rows; a jump between the ring and row 1 is where the two drag measures part.
+    Returns the rows and the number of snapshots used."""
     with h5py.File(f"{outdir}/particles.h5") as f:
         case = yaml.safe_load(f.attrs["case"])
         drag_cfg = (case.get("diagnostics") or {}).get("drag")
@@ -154,23 +161,30 @@ def body_pressure(outdir: str) -> tuple[list[FaceRow], int]:
         q, L = 0.5 * rho * speed**2, drag_cfg.get("length") or body["side"]
         centre = np.asarray(body["center"])
         t_from = drag_cfg.get("average_from") or 0.0
-        faces = {}  # (axis, sign) -> per-snapshot (mean C_p, C_d share)
+        faces = {}  # (axis, sign) -> per-snapshot (mean C_p, C_d share, fluid row 1, row 2)
         used = 0
         snaps = f["snapshots"]
         for k in sorted(snaps, key=int):
             s = snaps[k]
             if s.attrs["time"] < t_from - 1e-12:
                 continue
-            b = s["kind"][:] == BODY
-            x, p = s["position"][:][b], s["pressure"][:][b]
+            kind, x_all, p_all = s["kind"][:], s["position"][:], s["pressure"][:]
+            cp_all = (p_all - rho * g * (h - x_all[:, 1])) / q
+            b = kind == BODY
+            x, cp = x_all[b], cp_all[b]
             normal = ring_normals(x - centre, body["side"], l0)
-            cp = (p - rho * g * (h - x[:, 1])) / q
+            d_fluid = x_all[kind == FLUID] - centre
+            cp_fluid = cp_all[kind == FLUID]
             used += 1
             for axis in (0, 1):
                 for sign in (1.0, -1.0):
                     on = normal[:, axis] == sign
                     share = -l0 * cp[on].sum() * sign * V[axis] / speed / L
-                    faces.setdefault((axis, sign), []).append((cp[on].mean(), share))
+                    out = sign * d_fluid[:, axis] - body["side"] / 2  # distance out from the face
+                    span = np.abs(d_fluid[:, 1 - axis]) < body["side"] / 2
+                    rows_cp = [cp_fluid[span & (out > k * l0) & (out <= (k + 1) * l0)] for k in (0, 1)]
+                    faces.setdefault((axis, sign), []).append(
+                        (cp[on].mean(), share, *(r.mean() if r.size else np.nan for r in rows_cp)))
     if not used:
         raise ValueError(f"{outdir}: no snapshot at t >= {t_from} s (the drag window)")
     rows = []
@@ -178,7 +192,10 @@ def body_pressure(outdir: str) -> tuple[list[FaceRow], int]:
         v = np.array(v)
         dot = sign * V[axis]
         name = "upstream" if dot < 0 else "downstream" if dot > 0 else ("+" if sign > 0 else "-") + "xy"[axis]
-        rows.append(FaceRow(name, float(v[:, 0].mean()), float(v[:, 0].std()), float(v[:, 1].mean())))
+        with np.errstate(invalid="ignore"):  # a face with no fluid in front in any snapshot
+            fluid = tuple(float(np.nanmean(v[:, c])) if np.isfinite(v[:, c]).any() else float("nan")
+                          for c in (2, 3))
+        rows.append(FaceRow(name, float(v[:, 0].mean()), float(v[:, 0].std()), float(v[:, 1].mean()), fluid))
     return rows, used
 
 
@@ -209,11 +226,12 @@ def main(argv=None) -> int:
             sys.stderr.write(f"mps_petsc.analysis: error: {e}\n")
             return 2
         print(f"{used} snapshots; C_p against the undisturbed hydrostatic pressure")
-        print("| face | mean C_p | std of C_p | share of C_d |")
-        print("|---|---|---|---|")
+        print("| face | mean C_p (ring) | std of C_p | share of C_d | fluid C_p, row 1 | row 2 |")
+        print("|---|---|---|---|---|---|")
         for r in rows:
-            print(f"| {r.face} | {r.mean_cp:+.3f} | {r.std_cp:.3f} | {r.cd_share:+.3f} |")
-        print(f"| all | | | {sum(r.cd_share for r in rows):+.3f} |")
+            print(f"| {r.face} | {r.mean_cp:+.3f} | {r.std_cp:.3f} | {r.cd_share:+.3f} | "
+                  f"{r.fluid_cp[0]:+.3f} | {r.fluid_cp[1]:+.3f} |")
+        print(f"| all | | | {sum(r.cd_share for r in rows):+.3f} | | |")
         return 0
     if len(argv) != 2 or argv[0] != "hydrostatic":
         sys.stderr.write(USAGE)

@@ -54,7 +54,10 @@ class Drag:
 
     positive when the body is pushed downstream. Evaluated every step; the mean of
     C_d over steps with ``average_from`` ≤ t ≤ ``average_to`` (weighted by Δt) goes
-    to run.json as ``mean_cd``, with the pressure part alone as ``mean_cd_pressure``."""
+    to run.json as ``mean_cd``, with the pressure part alone as ``mean_cd_pressure``.
+    With ``method: pair_reaction`` the ring's surface-pressure measure of the same flow
+    (plus the same viscous force) is reported beside it: column ``cd_ring``, run.json
+    ``mean_cd_ring`` (module :mod:`forces`)."""
 
     columns = ("fx", "fy", "cd")
     SCHEMA = {"body": Leaf("str", None), "velocity": Leaf("vec2", None),
@@ -69,8 +72,12 @@ class Drag:
         self.direction = v / np.hypot(*v)
         self.scale = 2.0 / (case["physics"]["density"] * float(v @ v) * p["length"])
         self.window = (p["average_from"], np.inf if p["average_to"] is None else p["average_to"])
-        self.sums = {"cd": 0.0, "cd_pressure": 0.0, "time": 0.0}
-        self.last = {"fx": 0.0, "fy": 0.0, "cd": 0.0}
+        self.both = p["method"] == "pair_reaction"  # the ring's measure beside the pairs'
+        if self.both:
+            self.columns = Drag.columns + ("cd_ring",)
+        self.sums = {"cd": 0.0, "cd_pressure": 0.0, "cd_ring": 0.0, "time": 0.0}
+        self.last = {c: 0.0 for c in self.columns}
+        self.ring_complete = True  # false after restoring a checkpoint that lacks cd_ring
 
     @classmethod
     def check(cls, params, case, src):
@@ -92,13 +99,17 @@ class Drag:
 
     def observe(self, sim) -> None:
         bf = sim.body_force
-        f = sim.comm.sum(np.concatenate([bf.pressure, bf.viscous]))  # every rank's share
-        total = f[:2] + f[2:]
+        f = sim.comm.sum(np.concatenate([bf.pressure, bf.viscous, bf.ring]))  # every rank's share
+        total = f[:2] + f[2:4]
         cd, cd_p = self.scale * float(total @ self.direction), self.scale * float(f[:2] @ self.direction)
+        cd_ring = self.scale * float((f[4:] + f[2:4]) @ self.direction)
         self.last = {"fx": float(total[0]), "fy": float(total[1]), "cd": cd}
+        if self.both:
+            self.last["cd_ring"] = cd_ring
         if self.window[0] <= sim.time <= self.window[1] * (1 + 1e-12):
             self.sums["cd"] += cd * sim.dt
             self.sums["cd_pressure"] += cd_p * sim.dt
+            self.sums["cd_ring"] += cd_ring * sim.dt
             self.sums["time"] += sim.dt
 
     def values(self, sim) -> dict:
@@ -109,14 +120,19 @@ class Drag:
         if t <= 0:
             return {"mean_cd": None, "cd_window": list(self.window[:1]) + [None]}
         to = None if np.isinf(self.window[1]) else self.window[1]
-        return {"mean_cd": self.sums["cd"] / t, "mean_cd_pressure": self.sums["cd_pressure"] / t,
-                "cd_window": [self.window[0], to], "cd_window_seconds": t}
+        out = {"mean_cd": self.sums["cd"] / t, "mean_cd_pressure": self.sums["cd_pressure"] / t,
+               "cd_window": [self.window[0], to], "cd_window_seconds": t}
+        if self.both:
+            out["mean_cd_ring"] = self.sums["cd_ring"] / t if self.ring_complete else None
+        return out
 
     def state(self) -> dict:
         return {"sums": self.sums, "last": self.last}
 
     def restore(self, state) -> None:
-        self.sums, self.last = dict(state["sums"]), dict(state["last"])
+        self.ring_complete = "cd_ring" in state["sums"]
+        self.sums = {"cd_ring": 0.0, **state["sums"]}
+        self.last = {**{c: 0.0 for c in self.columns}, **state["last"]}
 
 
 class SurfaceProfile:

@@ -24,6 +24,11 @@ face, a corner for l0 of each of its two faces,
 P_j sits ½ l0 inside the face, so the buoyancy of a held square comes out as
 ρ g L (L − l0) rather than ρ g L²: a bias of order l0/L (measured in the tests).
 
+With ``pair_reaction`` the ring's surface pressure is computed as well (``ring``), and
+diagnostics.csv gets it as ``cd_ring``: the two measures of one flow, side by side. They
+part where the fluid's pressure in front of a face differs from the ring's (a pair
+reaches 2.1 l0 into the fluid; the ring is one PPE unknown ½ l0 inside the face).
+
 Wall and floor particles are not part of the body. Collision impulses (a stabiliser,
 not a model of the flow) are not counted.
 """
@@ -54,6 +59,7 @@ class BodyForce:
     last: int
     pressure: np.ndarray  # (2,) this rank's share of F_p, N per m of span
     viscous: np.ndarray  # (2,) this rank's share of F_v
+    ring: np.ndarray  # (2,) this rank's share of the ring's surface-pressure force
     method: str = "pair_reaction"
     centre: np.ndarray | None = None
     side: float = 0.0
@@ -66,7 +72,7 @@ class BodyForce:
             return None
         first, last = geometry.shape_ids(case, drag["body"])
         body = next(s for s in case["geometry"] if s.get("name") == drag["body"])
-        return cls(first, last, np.zeros(2), np.zeros(2), drag["method"], np.array(body["center"]),
+        return cls(first, last, np.zeros(2), np.zeros(2), np.zeros(2), drag["method"], np.array(body["center"]),
                    body["side"], case["particles"]["spacing"])
 
     def surface_pressure(self, ps) -> np.ndarray:

@@ -232,8 +232,10 @@ def advance(sim) -> StepInfo:
             # n_i ≤ β n0 (β = 0.95 in the thesis), i.e. at and near the free surface.
             no_gradient = n_star <= sim.case["scheme"]["gradient_condition"] * ref.n0
             grad[no_gradient] = 0.0
+        if sim.body_force is not None:
+            sim.body_force.ring[:] = sim.body_force.surface_pressure(ps)
         if sim.body_force is not None and sim.body_force.method == "surface_pressure":
-            sim.body_force.pressure[:] = sim.body_force.surface_pressure(ps)
+            sim.body_force.pressure[:] = sim.body_force.ring
         elif sim.body_force is not None:
             # The body's share of each fluid particle's gradient (module forces).
             share = sim.gradient(grad_pairs, p_all, p_min, ref, select=body[grad_pairs.j])

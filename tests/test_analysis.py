@@ -47,9 +47,10 @@ def test_drag_cli_rejects_a_run_without_drag(tmp_path, capsys):
     assert "no cd column" in err and len(err.strip().splitlines()) == 1
 
 
-def write_square_snapshots(path, cp_of, times):
+def write_square_snapshots(path, cp_of, times, fluid=()):
     """particles.h5 holding a 4 × 4 square body (l0 = 0.1, centre (1, 1), flow along −x)
-    whose pressure is hydrostatic plus q·cp_of(dx, dy), one snapshot per time."""
+    whose pressure is hydrostatic plus q·cp_of(dx, dy), one snapshot per time, and the
+    fluid particles ``fluid``: (dx, dy, cp) about the centre."""
     import h5py
     import yaml
 
@@ -60,23 +61,30 @@ def write_square_snapshots(path, cp_of, times):
             "diagnostics": {"drag": {"body": "sq", "velocity": [-speed, 0.0], "length": 4 * l0,
                                      "average_from": 0.2}}}
     off = (np.arange(4) - 1.5) * l0
-    pos = np.array([(1.0 + a, 1.0 + b) for a in off for b in off])
+    body = np.array([(1.0 + a, 1.0 + b) for a in off for b in off])
+    pos = np.vstack([body, [(1.0 + a, 1.0 + b) for a, b, _ in fluid]]) if fluid else body
     q = 0.5 * rho * speed**2
     with h5py.File(path / "particles.h5", "w") as f:
         f.attrs["case"] = yaml.safe_dump(case)
         for k, t in enumerate(times):
             s = f.create_group(f"snapshots/{k}")
             s.attrs["time"] = t
-            d = pos - (1.0, 1.0)
-            cp = np.array([cp_of(dx, dy) for dx, dy in d]) if t >= 0.2 else np.full(len(pos), 50.0)
-            s["kind"] = np.full(len(pos), analysis.BODY, dtype=np.int8)
+            d = body - (1.0, 1.0)
+            cp = np.array([cp_of(dx, dy) for dx, dy in d]) if t >= 0.2 else np.full(len(body), 50.0)
+            cp = np.concatenate([cp, [c for _, _, c in fluid]])
+            kinds = np.full(len(pos), analysis.FLUID, dtype=np.int8)
+            kinds[:len(body)] = analysis.BODY
+            s["kind"] = kinds
             s["position"] = pos
             s["pressure"] = rho * g * (h - pos[:, 1]) + q * cp
 
 
 def test_body_pressure_face_means_and_shares(tmp_path):
     """Upstream (+x) face C_p = 1, downstream −1, the middle of the ±y faces −0.5: the
-    y faces' means hold their corners (one of each), and the shares sum to 2."""
+    y faces' means hold their corners (one of each), and the shares sum to 2. Fluid in
+    front of the upstream face (the face at dx = 0.2): row 1 at 0.04 and 0.07 out (C_p 2
+    and 4), row 2 at 0.15 out (C_p 3); one particle beside the face's span and one
+    3 l0 out are in neither row; no fluid faces the other faces, so their rows are nan."""
     def cp_of(dx, dy):
         if dx > 0.1:
             return 1.0
@@ -84,7 +92,8 @@ def test_body_pressure_face_means_and_shares(tmp_path):
             return -1.0
         return -0.5 if abs(dy) > 0.1 else 7.0  # the inner 2 × 2 is not on the ring
 
-    write_square_snapshots(tmp_path, cp_of, [0.0, 0.1, 0.2, 0.3])
+    fluid = [(0.24, 0.05, 2.0), (0.27, -0.15, 4.0), (0.35, 0.0, 3.0), (0.25, 0.25, 99.0), (0.55, 0.0, 99.0)]
+    write_square_snapshots(tmp_path, cp_of, [0.0, 0.1, 0.2, 0.3], fluid)
     rows, used = analysis.body_pressure(str(tmp_path))
     assert used == 2  # the snapshots before average_from (t < 0.2) are left out
     by = {r.face: r for r in rows}
@@ -95,6 +104,8 @@ def test_body_pressure_face_means_and_shares(tmp_path):
     assert by["upstream"].cd_share == pytest.approx(1.0) and by["downstream"].cd_share == pytest.approx(1.0)
     assert by["+y"].cd_share == pytest.approx(0.0, abs=1e-12)
     assert sum(r.cd_share for r in rows) == pytest.approx(2.0)
+    assert by["upstream"].fluid_cp == pytest.approx((3.0, 3.0))
+    assert all(np.isnan(by[f].fluid_cp).all() for f in ("downstream", "+y", "-y"))
 
 
 def test_body_pressure_needs_a_drag_body(tmp_path):

@@ -160,6 +160,33 @@ def test_buoyancy_by_surface_pressure(tmp_path):
     assert abs(fx) < 1e-6 * RHO * G * L * L
 
 
+def test_pair_reaction_reports_the_ring_measure_of_the_same_flow(tmp_path):
+    """With method pair_reaction, diagnostics.csv's cd_ring is the ring's surface
+    pressure of the same flow: the measure does not feed back into the flow, so on one
+    rank it equals, row by row, the cd of the same case run with method
+    surface_pressure (the same arithmetic on the same pressures: equal to round-off,
+    1e-12 relative). The two measures must also differ (cd_ring is not a copy of cd)."""
+    import csv
+
+    runs = {}
+    for method in ("pair_reaction", "surface_pressure"):
+        out = tmp_path / method
+        proc = run_program([SQUARE, f"output.dir={out}", "time.end=0.02", "output.every=0.02",
+                            "diagnostics.every=1", f"diagnostics.drag.method={method}",
+                            "diagnostics.drag.average_from=0.0"], n=1, timeout=120)
+        assert proc.returncode == 0, describe(proc)
+        rows = list(csv.DictReader(open(out / "diagnostics.csv")))
+        runs[method] = (rows, json.load(open(out / "run.json")))
+    (pair, pair_info), (ring, ring_info) = runs["pair_reaction"], runs["surface_pressure"]
+    assert "cd_ring" in pair[0] and "cd_ring" not in ring[0]
+    assert len(pair) == len(ring) == 201
+    cd_ring = np.array([float(r["cd_ring"]) for r in pair])
+    np.testing.assert_allclose(cd_ring, [float(r["cd"]) for r in ring], rtol=1e-12, atol=1e-12)
+    assert np.abs(cd_ring - [float(r["cd"]) for r in pair]).max() > 1e-3
+    assert pair_info["mean_cd_ring"] == pytest.approx(ring_info["mean_cd"], rel=1e-12)
+    assert "mean_cd_ring" not in ring_info
+
+
 # --------------------------------------------------------------------------------------
 # Inflow, outflow and the moving floor
 # --------------------------------------------------------------------------------------

@@ -75,6 +75,16 @@ def test_bad_study_is_one_line_and_exit_2(tmp_path, capsys, text, expected):
         assert "scheme.laplacian: unknown value 'nope'" in err
 
 
+@pytest.mark.parametrize("path", sorted((ROOT / "studies").glob("*.yaml")), ids=lambda p: p.name)
+def test_shipped_study_files_are_valid(path, tmp_path, monkeypatch, capsys):
+    """Every study in studies/ passes the study check, each case with each variant's
+    overrides through the case schema (a renamed key would fail here, not an hour into
+    a study)."""
+    monkeypatch.chdir(ROOT)  # the study files name their cases from the repository root
+    assert study.main([str(path), "--dry-run", "--out", str(tmp_path)]) == 0, capsys.readouterr().err
+    assert "valid" in capsys.readouterr().out
+
+
 def test_missing_study_file(tmp_path, capsys):
     assert study.main([str(tmp_path / "none.yaml")]) == 2
     assert "no such study file" in capsys.readouterr().err

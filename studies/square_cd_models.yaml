@@ -1,0 +1,33 @@
+# How much the square's drag coefficient (thesis §4.2) depends on the model's choices
+# rather than on the flow: the stabilised proposed model (cases/square_*_stabilised.yaml,
+# beyond the thesis) at the thesis's two spacings (546 and 2281 particles, dt = 1e-4 s,
+# the full 1 s on 2 ranks), under
+#   original_surface  the cases as shipped: original gradient (eq. 2.21), drag from the
+#                     body's ring pressure over its faces;
+#   tm_surface        the Tanaka–Masunaga gradient (eq. 2.34), the one that keeps the
+#                     walled still tank within notes §4 (README, still-water tank), same
+#                     drag measure;
+#   tm_pair           the same flow as tm_surface, with the drag taken as the reaction of
+#                     the body's pair forces (notes §3's preferred measure, which needs an
+#                     antisymmetric gradient). The flow does not depend on the measure.
+#   cmps_pair         the CMPS gradient (eq. 2.26, the thesis's), original Laplacian and
+#                     viscosity, drag by pair reaction;
+#   thesis_ops_pair   the thesis's operators for its proposed model (CMPS, HL, HV) with
+#                     the stabilisers of the cases kept, drag by pair reaction.
+# Mean C_d over 0.2-1.0 s is each run's run.json mean_cd; the error is against the
+# literature's 2.15 (metric cd_literature; the thesis gives 2.1, Lyn et al. 1.9-2.2).
+name: square_cd_models
+output: out/studies/square_cd_models
+timeout_s: 1800
+overrides: [diagnostics.progress_seconds=60, output.every=0.01]
+cases: [cases/square_546_stabilised.yaml, cases/square_2281_stabilised.yaml]
+variants:
+  original_surface: []
+  tm_surface: [scheme.gradient=tanaka_masunaga]
+  tm_pair: [scheme.gradient=tanaka_masunaga, diagnostics.drag.method=pair_reaction]
+  cmps_pair: [scheme.gradient=cmps, diagnostics.drag.method=pair_reaction]
+  thesis_ops_pair: [scheme.gradient=cmps, scheme.laplacian=high_order, scheme.viscosity=high_order,
+                    diagnostics.drag.method=pair_reaction]
+solvers: {case: []}
+ranks: [2]
+metric: cd_literature
