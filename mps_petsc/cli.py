@@ -20,6 +20,7 @@ USAGE = """usage: python -m mps_petsc CASE.yaml [key.path=value ...] [--check] [
 
 Runs the MPS case CASE.yaml (under mpirun for several ranks).
   key.path=value   override a case key, e.g. time.end=0.1 scheme.source=high_source
+                   (a number picks a list item: geometry.1.layers=2)
   --check          validate the case (and the checkpoint, if one is named) and exit (0 if valid, 2 if not)
   --restart FILE   continue from the checkpoint FILE (written for this case; any number of ranks)
   --resume         continue from the newest checkpoint in output.dir/checkpoints
@@ -117,13 +118,6 @@ def main(argv: list[str] | None = None) -> int:
     petsc4py.init([sys.argv[0]] + petsc_args)
     from petsc4py import PETSc
 
-    if not PETSc.Options().hasName("options_left"):
-        # PETSc then names every option nobody read (a misspelt -ppe_ksp_rtoll, say)
-        # when it finalizes, instead of ignoring it in silence; it prints the option
-        # table with it (there is no quieter form in 3.18: -options_left 0 hides both).
-        # -options_left 0 on the command line turns it off.
-        PETSc.Options().setValue("options_left", "")
-
     from .config import CaseError, load_case
 
     try:
@@ -146,6 +140,13 @@ def main(argv: list[str] | None = None) -> int:
     if "--check" in flags:
         _root_print(comm.rank, f"mps_petsc: {case_path}: valid", sys.stdout)
         return EXIT_OK
+    if not PETSc.Options().hasName("options_left"):
+        # PETSc then names every option nobody read (a misspelt -ppe_ksp_rtoll, say)
+        # when it finalizes, instead of ignoring it in silence; it prints the option
+        # table with it (there is no quieter form in 3.18: -options_left 0 hides both).
+        # -options_left 0 on the command line turns it off. Set only for a run, so that
+        # --check and a refused case print their one line and nothing else.
+        PETSc.Options().setValue("options_left", "")
     from .run import prepare_output_dir, run_case
 
     try:

@@ -318,7 +318,8 @@ def load_case(path: str, overrides: list[str] | tuple = ()) -> dict:
 
 
 def apply_override(data: dict, item: str, src: str) -> None:
-    """Set ``data[a][b] = value`` for the override text ``a.b=value``."""
+    """Set ``data[a][b] = value`` for the override text ``a.b=value``. A whole-number
+    part indexes a list (``geometry.1.layers=2``: the second shape's ``layers``)."""
     key, _, text = item.partition("=")
     if not key or any(not p for p in key.split(".")):
         raise CaseError("command line", item, "an override is key.path=value")
@@ -333,13 +334,26 @@ def apply_override(data: dict, item: str, src: str) -> None:
             pass
     parts = key.split(".")
     node = data
-    for p in parts[:-1]:
+    for depth, p in enumerate(parts):
+        last = depth == len(parts) - 1
+        if isinstance(node, list):
+            if not p.isdigit() or int(p) >= len(node):
+                where = ".".join(parts[:depth]) or "the case"
+                raise CaseError("command line", key, f"{where} is a list of {len(node)}: "
+                                f"'{p}' is not an index of it (0 to {len(node) - 1})")
+            p = int(p)
+            if last:
+                node[p] = value
+            node = node[p]
+            continue
+        if last:
+            node[p] = value
+            break
         if p not in node or node[p] is None:
             node[p] = {}
-        if not isinstance(node[p], dict):
+        if not isinstance(node[p], (dict, list)):
             raise CaseError("command line", key, f"{p} is not a mapping")
         node = node[p]
-    node[parts[-1]] = value
 
 
 def dump_case(case: dict) -> str:

@@ -13,7 +13,12 @@
 #   cmps_pair         the CMPS gradient (eq. 2.26, the thesis's), original Laplacian and
 #                     viscosity, drag by pair reaction;
 #   thesis_ops_pair   the thesis's operators for its proposed model (CMPS, HL, HV) with
-#                     the stabilisers of the cases kept, drag by pair reaction.
+#                     the stabilisers of the cases kept, drag by pair reaction;
+#   *_two_layers      the same with the square's two outer rings in the PPE
+#                     (geometry.1.layers=2), as the floor has two wall layers: with one,
+#                     the fluid's first row reaches the body's dummies at 2 l0.
+# Group `finer`: the Tanaka-Masunaga flow at l0 = 4.15 mm, where one pair_reaction run
+# gives both measures (diagnostics.csv cd and cd_ring; run.json mean_cd, mean_cd_ring).
 # Mean C_d over 0.2-1.0 s is each run's run.json mean_cd; the error is against the
 # literature's 2.15 (metric cd_literature; the thesis gives 2.1, Lyn et al. 1.9-2.2).
 name: square_cd_models
@@ -28,6 +33,14 @@ variants:
   cmps_pair: [scheme.gradient=cmps, diagnostics.drag.method=pair_reaction]
   thesis_ops_pair: [scheme.gradient=cmps, scheme.laplacian=high_order, scheme.viscosity=high_order,
                     diagnostics.drag.method=pair_reaction]
+  original_surface_two_layers: [geometry.1.layers=2]
+  tm_pair_two_layers: [scheme.gradient=tanaka_masunaga, diagnostics.drag.method=pair_reaction, geometry.1.layers=2]
 solvers: {case: []}
 ranks: [2]
 metric: cd_literature
+groups:
+  - name: square_cd_models     # the thesis's two spacings, every variant
+  - name: finer
+    cases: [cases/square_l0_00415_stabilised.yaml]
+    variants:
+      tm_pair: [scheme.gradient=tanaka_masunaga, diagnostics.drag.method=pair_reaction]

@@ -235,6 +235,10 @@ BROKEN = [
     pytest.param("args", ["=1"], ["=1"], "case|cmd", id="override-without-key"),
     pytest.param("args", ["physics.density.x=1"], ["physics.density"], "case|cmd",
                  id="override-below-a-leaf"),
+    pytest.param("args", ["geometry.7.max=[1, 1]"], ["geometry.7.max", "not an index"], "case|cmd",
+                 id="override-list-index-out-of-range"),
+    pytest.param("args", ["geometry.first.max=[1, 1]"], ["geometry.first.max", "not an index"], "case|cmd",
+                 id="override-list-index-not-a-number"),
 ]
 
 
@@ -327,6 +331,8 @@ def test_check_valid_case_creates_nothing(tmp_path):
     proc = run_cli(CASE, f"output.dir={out}", "--check")
     assert proc.returncode == 0, describe(proc)
     assert "Traceback" not in proc.stderr
+    # One line, nothing else (PETSc's option table is for runs: -options_left)
+    assert proc.stdout.splitlines() == [f"mps_petsc: {CASE}: valid"], describe(proc)
     assert not out.exists(), "--check must not create the output directory"
     assert list(tmp_path.iterdir()) == []
 
@@ -604,3 +610,16 @@ def test_misspelt_petsc_option_is_reported(tmp_path):
     assert proc.returncode == 0
     assert "ppe_ksp_rtoll" in proc.stdout + proc.stderr
     assert "Option left" in proc.stdout + proc.stderr
+
+
+def test_override_indexes_a_list():
+    """``geometry.1.layers=2`` sets the second shape's key (a whole-number part indexes a
+    list), and the result is validated like any other value."""
+    from mps_petsc import config
+
+    square = REPO / "cases" / "square_546_stabilised.yaml"
+    case = config.load_case(str(square), ["geometry.1.layers=2", "output.dir=/tmp/unused"])
+    assert case["geometry"][1]["type"] == "square_body" and case["geometry"][1]["layers"] == 2
+    assert config.load_case(str(square), ["output.dir=/tmp/unused"])["geometry"][1]["layers"] == 1
+    with pytest.raises(config.CaseError, match=r"geometry\[1\]\.layers: must be >= 1"):
+        config.load_case(str(square), ["geometry.1.layers=0", "output.dir=/tmp/unused"])
