@@ -182,7 +182,7 @@ def body_pressure(outdir: str) -> tuple[list[FaceRow], int]:
                     share = -l0 * cp[on].sum() * sign * V[axis] / speed / L
                     out = sign * d_fluid[:, axis] - body["side"] / 2  # distance out from the face
                     span = np.abs(d_fluid[:, 1 - axis]) < body["side"] / 2
-                    rows_cp = [cp_fluid[span & (out > k * l0) & (out <= (k + 1) * l0)] for k in (0, 1)]
+                    rows_cp = [cp_fluid[span & (out > row * l0) & (out <= (row + 1) * l0)] for row in (0, 1)]
                     faces.setdefault((axis, sign), []).append(
                         (cp[on].mean(), share, *(r.mean() if r.size else np.nan for r in rows_cp)))
     if not used:

@@ -234,14 +234,14 @@ def advance(sim) -> StepInfo:
             grad[no_gradient] = 0.0
         if sim.body_force is not None:
             sim.body_force.ring[:] = sim.body_force.surface_pressure(ps)
-        if sim.body_force is not None and sim.body_force.method == "surface_pressure":
-            sim.body_force.pressure[:] = sim.body_force.ring
-        elif sim.body_force is not None:
-            # The body's share of each fluid particle's gradient (module forces).
-            share = sim.gradient(grad_pairs, p_all, p_min, ref, select=body[grad_pairs.j])
-            if no_gradient is not None:
-                share[no_gradient] = 0.0
-            sim.body_force.pressure[:] = ref.l0**2 * share[fluid].sum(axis=0)
+            if sim.body_force.method == "surface_pressure":
+                sim.body_force.pressure[:] = sim.body_force.ring
+            else:
+                # The body's share of each fluid particle's gradient (module forces).
+                share = sim.gradient(grad_pairs, p_all, p_min, ref, select=body[grad_pairs.j])
+                if no_gradient is not None:
+                    share[no_gradient] = 0.0
+                sim.body_force.pressure[:] = ref.l0**2 * share[fluid].sum(axis=0)
 
     # ---- 8–9. velocity correction and position update ----------------------------------
     with phase("mps:correction"):
