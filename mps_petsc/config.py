@@ -70,6 +70,10 @@ def schema():
             # round: shapes snapped to the lattice of the spacing (adjustments printed, run.json
             # geometry_adjusted); strict: every extent must be whole spacings (module snap)
             "snap": Leaf("str", "round", choices=("round", "strict")),
+            # seeded perturbation of the fluid's start positions, in spacings (module initial):
+            # the ensemble studies' "same run, another sample" (issue 19)
+            "jitter": Leaf("float", 0.0, non_negative),
+            "seed": Leaf("int", 0),
         },
         "time": {
             "end": Leaf("float", None, positive),

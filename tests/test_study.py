@@ -332,3 +332,89 @@ def test_reason_of_a_crashed_run_comes_from_its_log():
            "[0] Running KSP of preonly doesn't make sense with nonzero initial guess\n")
     assert study_report._log_reason(log) == "Running KSP of preonly doesn't make sense with nonzero initial guess"
     assert study_report._log_reason("mps_petsc: c.yaml: time.end: must be > 0\n") == "c.yaml: time.end: must be > 0"
+
+
+# ---------------------------------------------------------------------- ensembles
+
+
+BAD_ENSEMBLES = [
+    ("ensemble: {{members: 1}}", "ensemble.members: expected an integer >= 2"),
+    ("ensemble: {{members: 3, jitter: -1}}", "ensemble.jitter: expected a number >= 0"),
+    ("ensemble: {{members: 3, jitter: 0}}", "ensemble: an ensemble needs a perturbation"),
+    ("ensemble: {{members: 3, jitter: 0, ksp_rtol: [1.0e-8, 1.0e-8]}}", "an ensemble needs a perturbation"),
+    ("ensemble: {{members: 3, ksp_rtol: [2]}}", "ensemble.ksp_rtol: expected a list of tolerances"),
+    ("ensemble: {{members: 3, spread: 1}}", "ensemble.spread: unknown key"),
+]
+
+
+@pytest.mark.parametrize("text,expected", BAD_ENSEMBLES)
+def test_bad_ensemble_is_one_line(tmp_path, capsys, text, expected):
+    path = _write(tmp_path, f"cases: [{DAM}]\n" + text.format() + "\n")
+    assert study.main([path, "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and expected in err
+
+
+def test_ensemble_dry_run_gives_each_member_its_perturbation(tmp_path, capsys):
+    path = _write(tmp_path, f"""
+name: ens
+output: {tmp_path / 'out'}
+cases: [{DAM}]
+ensemble: {{members: 3, jitter: 1.0e-6, seed: 5, ksp_rtol: [1.0e-8, 1.0e-9]}}
+""")
+    assert study.main([path, "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "valid, 3 runs" in out
+    for k, (seed, rtol) in enumerate([(5, "1e-08"), (6, "1e-09"), (7, "1e-08")]):
+        line = next(ln for ln in out.splitlines() if f"__m{k:02d}" in ln and "mpirun" in ln)
+        assert f"particles.jitter=1e-06 particles.seed={seed} " in line and line.endswith(f"-ppe_ksp_rtol {rtol}")
+
+
+def _member(group, k, outdir, **row):
+    base = {"status": "finished", "reason": "", "time": 1.0, "cd_window": math.nan, "cd_all": math.nan}
+    return types.SimpleNamespace(group=group, case="sq", variant="v", solver="s", ranks=2, member=k,
+                                 outdir=outdir, row={**base, **row})
+
+
+def test_ensemble_summary_counts_survivors_and_spreads(tmp_path):
+    """Four members, two of which stop: the fraction, the sorted failure times, the
+    reasons with their counts, and C_d's mean and sample deviation over the survivors
+    (1.0 and 3.0: mean 2, std sqrt(2)) and over all four (mean 2.5)."""
+    from mps_petsc.study import ensemble
+
+    g = types.SimpleNamespace(name="g", ensemble={"members": 4, "jitter": 1e-6, "seed": 1, "ksp_rtol": None})
+    runs = [_member(g, 0, tmp_path, cd_window=1.0, cd_all=1.5),
+            _member(g, 1, tmp_path, status="failed", time=0.5, reason="penetration", cd_window=2.0, cd_all=2.0),
+            _member(g, 2, tmp_path, cd_window=3.0, cd_all=2.5),
+            _member(g, 3, tmp_path, status="failed", time=0.25, reason="penetration", cd_window=4.0, cd_all=3.0)]
+    (c,) = ensemble.summarise(runs)
+    assert (c["members"], c["survived"], c["fraction"]) == (4, 2, 0.5)
+    assert c["failure_times"] == [0.25, 0.5] and c["reasons"] == [("penetration", 2)]
+    s = c["cd_window_survivors"]
+    assert (s["n"], s["mean"], s["min"], s["max"]) == (2, 2.0, 1.0, 3.0)
+    assert s["std"] == pytest.approx(math.sqrt(2.0), rel=1e-12)
+    assert c["cd_window_all"]["mean"] == 2.5 and c["cd_all_survivors"]["mean"] == 2.0
+
+
+def test_tiny_ensemble_end_to_end(tmp_path):
+    """The square (546) for 20 steps, 2 members on 1 rank: both finish, each row has a
+    finite C_d over all steps, and ensemble.md/.csv/_cd.png are written."""
+    out = tmp_path / "out"
+    path = _write(tmp_path, f"""
+name: tiny_ensemble
+output: {out}
+overrides: [time.end=0.002, diagnostics.progress_seconds=60, output.every=1.0]
+cases: [{CASES / 'square_546.yaml'}]
+ensemble: {{members: 2, jitter: 1.0e-6}}
+""")
+    p = _run([sys.executable, "-m", "mps_petsc.study", path], ROOT, 240)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    with open(out / "ensemble.csv", newline="") as fh:
+        (row,) = list(csv.DictReader(fh))
+    assert (row["members"], row["survived"]) == ("2", "2")
+    assert math.isfinite(float(row["cd_all_mean"]))
+    with open(out / "study.csv", newline="") as fh:
+        members = [r["member"] for r in csv.DictReader(fh)]
+    assert members == ["0", "1"]
+    assert "| square_546 | default | default | 1 | 2/2 |" in (out / "ensemble.md").read_text()
+    assert (out / "ensemble_cd.png").read_bytes().startswith(PNG_SIGNATURE)

@@ -23,13 +23,14 @@ import yaml
 
 from ..config import load_case  # load_case: in a child only (resolve_cases)
 from ..errors import CaseError
+from . import ensemble as ensembles
 from .metrics import METRICS
 
-MATRIX_KEYS = ("cases", "variants", "solvers", "ranks", "metric", "overrides")
+MATRIX_KEYS = ("cases", "variants", "solvers", "ranks", "metric", "overrides", "ensemble")
 TOP_KEYS = ("name", "description", "output", "timeout_s", "groups") + MATRIX_KEYS
 GROUP_KEYS = ("name",) + MATRIX_KEYS
 DEFAULTS = {"variants": {"default": []}, "solvers": {"default": []}, "ranks": [1],
-            "metric": "none", "overrides": []}
+            "metric": "none", "overrides": [], "ensemble": None}
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
 
@@ -48,6 +49,7 @@ class Group:
     where: str = ""  # key path of the group in the study file ("" at the top level)
     labels: list = field(default_factory=list)  # per case: its name (the file's stem by default)
     case_overrides: list = field(default_factory=list)  # per case: its own overrides, before the group's
+    ensemble: dict | None = None  # module ensemble: each run repeated as perturbed members
 
 
 @dataclass
@@ -75,10 +77,12 @@ class RunSpec:
     outdir: Path
     spacing: float
     row: dict = field(default_factory=dict)  # what the run gave (study_report.COLUMNS)
+    member: int | None = None  # ensemble member (module ensemble), None outside an ensemble
 
     @property
     def label(self) -> str:
-        return f"{self.group.name}/{self.case}__{self.variant}__{self.solver}__np{self.ranks}"
+        tail = "" if self.member is None else f"__m{self.member:02d}"
+        return f"{self.group.name}/{self.case}__{self.variant}__{self.solver}__np{self.ranks}{tail}"
 
 
 def _err(src, key, msg):
@@ -210,6 +214,7 @@ def _group(src, key, data: dict, top: dict, base: Path, name: str) -> Group:
     ranks, rk = get("ranks")
     metric, mk = get("metric")
     overrides, ok = get("overrides")
+    ens, ek = get("ensemble")
     mname, mparams = _metric(src, mk, metric)
     paths, labels, extra = _case_paths(src, ck, cases, base)
     return Group(
@@ -218,7 +223,7 @@ def _group(src, key, data: dict, top: dict, base: Path, name: str) -> Group:
         variants={n: _override_list(src, f"{vk}.{n}", v) for n, v in _names(src, vk, variants, "variants").items()},
         solvers={n: _flag_list(src, f"{sk}.{n}", v) for n, v in _names(src, sk, solvers, "solver option sets").items()},
         ranks=_ranks(src, rk, ranks), metric=mname, metric_params=mparams,
-        overrides=_override_list(src, ok, overrides), where=key)
+        overrides=_override_list(src, ok, overrides), where=key, ensemble=ensembles.parse(src, ek, ens))
 
 
 def _mapping(src, key, data, allowed):
@@ -317,6 +322,13 @@ def plan(study: Study) -> list[RunSpec]:
         for sname, flags in g.solvers.items():
             for r in g.ranks:
                 outdir = study.output / "runs" / g.name / f"{stem}__{vname}__{sname}__np{r}"
-                runs.append(RunSpec(g, case_path, stem, vname, sname, r, overrides, list(flags),
-                                    outdir, float(res["spacing"])))
+                if not g.ensemble:
+                    runs.append(RunSpec(g, case_path, stem, vname, sname, r, overrides, list(flags),
+                                        outdir, float(res["spacing"])))
+                    continue
+                for k in range(g.ensemble["members"]):
+                    extra, more_flags, tail = ensembles.member(g.ensemble, k)
+                    runs.append(RunSpec(g, case_path, stem, vname, sname, r, overrides + extra,
+                                        list(flags) + more_flags, outdir.with_name(outdir.name + tail),
+                                        float(res["spacing"]), member=k))
     return runs

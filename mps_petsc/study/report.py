@@ -22,12 +22,13 @@ from pathlib import Path
 import numpy as np
 
 from ..post.results import ResultsError, load
+from . import ensemble as ensembles
 from .metrics import METRICS, max_pressure_difference, observed_orders, relative_to_finest
 
 COLUMNS = ["group", "case", "spacing", "variant", "solver", "ranks", "particles", "steps", "time",
            "wall_s", "elapsed_s", "ksp_mean", "ksp_max", "metric", "error", "value", "order",
            "dp_max", "dp_rel", "status", "exit_code", "reason", "note", "load_before",
-           "reused", "outdir", "overrides", "flags"]
+           "reused", "outdir", "overrides", "flags", "member", "cd_window", "cd_all"]
 VALUE_LABEL = {"hydrostatic": "signed error (last)", "cd_literature": "mean C_d", "cd_finest": "mean C_d"}
 NAN = float("nan")
 
@@ -107,7 +108,9 @@ def collect(run, result: dict) -> dict:
         "exit_code": rc, "reason": reason, "note": "; ".join(notes),
         "load_before": result.get("load_before", NAN), "reused": bool(result.get("reused")),
         "outdir": str(out),
-        "overrides": " ".join(run.overrides), "flags": shlex.join(run.flags)}
+        "overrides": " ".join(run.overrides), "flags": shlex.join(run.flags),
+        "member": "" if run.member is None else run.member,
+        **ensembles.member_columns(out, rj)}
 
 
 def one_line(row: dict) -> str:
@@ -135,7 +138,7 @@ def cross_run(study, runs) -> None:
     (cd_finest), observed order along each chain of resolutions (same group, variant,
     solver, ranks), and the pressure difference against the first solver's run of the
     same group, case, variant and ranks (computed once per run)."""
-    chains = _chains(runs, lambda r: (r.group.name, r.variant, r.solver, r.ranks))
+    chains = _chains(runs, lambda r: (r.group.name, r.variant, r.solver, r.ranks, r.member))
     for chain in chains.values():
         if METRICS[chain[0].group.metric].needs_finest:
             errs = relative_to_finest([r.spacing for r in chain], [r.row["value"] for r in chain])
@@ -143,7 +146,7 @@ def cross_run(study, runs) -> None:
                 r.row["error"] = e
         for r, p in zip(chain, observed_orders([r.spacing for r in chain], [r.row["error"] for r in chain])):
             r.row["order"] = p
-    cells = _chains(runs, lambda r: (r.group.name, r.case, r.variant, r.ranks))
+    cells = _chains(runs, lambda r: (r.group.name, r.case, r.variant, r.ranks, r.member))
     for cell in cells.values():
         first = next(iter(cell[0].group.solvers))
         ref = next((r for r in cell if r.solver == first), None)
@@ -161,7 +164,8 @@ def cross_run(study, runs) -> None:
 def order_lines(runs) -> list[str]:
     """One line per chain of resolutions with at least one observed order."""
     lines = []
-    for (g, v, s, n), chain in _chains(runs, lambda r: (r.group.name, r.variant, r.solver, r.ranks)).items():
+    for (g, v, s, n, _), chain in _chains(runs, lambda r: (r.group.name, r.variant, r.solver, r.ranks,
+                                                           r.member)).items():
         chain = sorted(chain, key=lambda r: -r.spacing)
         parts = [f"l0 {a.spacing:g} -> {b.spacing:g} m: p = {b.row['order']:.3g}"
                  for a, b in zip(chain[:-1], chain[1:]) if math.isfinite(b.row["order"])]
@@ -199,6 +203,8 @@ def group_markdown(study, group, runs) -> list[str]:
     many_h = len({r.spacing for r in runs if r.group is group}) > 1
     many_s = len(group.solvers) > 1
     head = ["case", "l0 (m)", "variant", "solver", "ranks", "particles", "steps", "wall s", "KSP it/step"]
+    if group.ensemble:
+        head[5:5] = ["member", "t end (s)"]
     if group.metric != "none":
         head.append(f"error ({group.metric})")
     if group.metric in VALUE_LABEL:
@@ -221,6 +227,8 @@ def group_markdown(study, group, runs) -> list[str]:
     for r in rows:
         cells = [r["case"], f"{r['spacing']:g}", r["variant"], r["solver"], r["ranks"], r["particles"],
                  r["steps"], _f(r["wall_s"], ".1f"), _f(r["ksp_mean"], ".2f")]
+        if group.ensemble:
+            cells[5:5] = [r["member"], _f(r["time"], ".4f")]
         if group.metric != "none":
             cells.append(_f(r["error"], ".4g"))
         if group.metric in VALUE_LABEL:
@@ -232,7 +240,8 @@ def group_markdown(study, group, runs) -> list[str]:
         cells.append(r["status"])
         out.append("| " + " | ".join(_md_cell(c) for c in cells) + " |")
         if r["status"] != "finished":
-            failures.append(f"- `{r['case']}` / `{r['variant']}` / `{r['solver']}` / np {r['ranks']}: "
+            who = "" if r["member"] == "" else f" / member {r['member']}"
+            failures.append(f"- `{r['case']}` / `{r['variant']}` / `{r['solver']}` / np {r['ranks']}{who}: "
                             f"{r['status']} (exit {r['exit_code']}): {r['reason']}")
     out.append("")
     if failures:
@@ -245,6 +254,8 @@ def group_markdown(study, group, runs) -> list[str]:
                                         for n, ov in group.variants.items()) + ".")
     out.append("Solvers: " + "; ".join(f"`{n}`: " + (f"`{shlex.join(fl)}`" if fl else "(the case's solver)")
                                        for n, fl in group.solvers.items()) + ".")
+    if group.ensemble:
+        out.append(f"Ensemble: {ensembles.describe(group.ensemble)} (ensemble.md).")
     if group.overrides:
         out.append("Overrides for every run: " + " ".join(f"`{o}`" for o in group.overrides) + ".")
     out.append("")
@@ -341,4 +352,5 @@ def finish(study, runs) -> dict:
     write_csv(paths["csv"], [r.row for r in runs if r.row])
     write_markdown(paths["md"], study, runs)
     plot_error_vs_time(paths["png"], study, runs)
+    paths.update(ensembles.write(study, runs))
     return paths
