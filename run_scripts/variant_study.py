@@ -92,7 +92,7 @@ def run_one(case: str, overrides: list[str], dt: float, out: str, ranks: int) ->
             "reason": info.get("reason", ""), "mean_cd_all": sum(cds) / len(cds) if cds else float("nan"),
             "mean_cd_02": sum(late) / len(late) if late else float("nan"), "wall_s": wall,
             "steps": info.get("steps", 0), "ranks": ranks, "n_particles": info.get("n_particles", 0),
-            "times": [float(r["time"]) for r in rows], "cds": cds}
+            "times": [float(t) for t in diag["time"][after]] if cds else [], "cds": cds}
 
 
 def fmt(v, spec=".3g"):
@@ -158,7 +158,9 @@ def write_outputs(results: list[dict], out: str) -> None:
         fig, ax = plt.subplots(figsize=(8, 4.5))
         for r in rs:
             ax.plot(r["times"], r["cds"], lw=0.7, label=f"{r['name']} ({r['survived']:.3g} s)")
-        ax.axhspan(1.9, 2.4, color="0.85", zorder=0, label="accepted band 1.9–2.4")
+        # the thesis's 1 s mean at 546 particles; no band: the channel is choked, so no
+        # literature value is a target here (docs/results/channel_momentum.md)
+        ax.axhline(2.1, color="0.5", ls="--", lw=0.8, label="thesis, proposed model, 546: 2.1")
         ax.set_ylim(-10, 30)
         ax.set_xlabel("t [s]")
         ax.set_ylabel("C_d")
