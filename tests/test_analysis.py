@@ -67,10 +67,11 @@ def test_drag_cli_rejects_a_run_without_drag(tmp_path, capsys):
     assert "no cd column" in err and len(err.strip().splitlines()) == 1
 
 
-def write_square_snapshots(path, cp_of, times, fluid=()):
-    """particles.h5 holding a 4 × 4 square body (l0 = 0.1, centre (1, 1), flow along −x)
-    whose pressure is hydrostatic plus q·cp_of(dx, dy), one snapshot per time, and the
-    fluid particles ``fluid``: (dx, dy, cp) about the centre."""
+def write_square_snapshots(path, cp_of, times, fluid=(), motion=lambda t: (0.0, 0.0)):
+    """particles.h5 holding a 4 × 4 square body (l0 = 0.1, centre (1, 1) at t = 0, moved
+    by ``motion(t)``, flow along −x) whose pressure is hydrostatic plus q·cp_of(dx, dy),
+    one snapshot per time, and the fluid particles ``fluid``: (dx, dy, cp) about the
+    body's centre."""
     import h5py
     import yaml
 
@@ -81,15 +82,16 @@ def write_square_snapshots(path, cp_of, times, fluid=()):
             "diagnostics": {"drag": {"body": "sq", "velocity": [-speed, 0.0], "length": 4 * l0,
                                      "average_from": 0.2}}}
     off = (np.arange(4) - 1.5) * l0
-    body = np.array([(1.0 + a, 1.0 + b) for a in off for b in off])
-    pos = np.vstack([body, [(1.0 + a, 1.0 + b) for a, b, _ in fluid]]) if fluid else body
+    body0 = np.array([(1.0 + a, 1.0 + b) for a in off for b in off])
     q = 0.5 * rho * speed**2
     with h5py.File(path / "particles.h5", "w") as f:
         f.attrs["case"] = yaml.safe_dump(case)
         for k, t in enumerate(times):
             s = f.create_group(f"snapshots/{k}")
             s.attrs["time"] = t
-            d = body - (1.0, 1.0)
+            body = body0 + motion(t)
+            pos = np.vstack([body, [(1.0 + a, 1.0 + b) for a, b, _ in fluid] + np.asarray(motion(t))]) if fluid else body
+            d = body0 - (1.0, 1.0)
             cp = np.array([cp_of(dx, dy) for dx, dy in d]) if t >= 0.2 else np.full(len(body), 50.0)
             cp = np.concatenate([cp, [c for _, _, c in fluid]])
             kinds = np.full(len(pos), analysis.FLUID, dtype=np.int8)
@@ -99,12 +101,16 @@ def write_square_snapshots(path, cp_of, times, fluid=()):
             s["pressure"] = rho * g * (h - pos[:, 1]) + q * cp
 
 
-def test_body_pressure_face_means_and_shares(tmp_path):
+@pytest.mark.parametrize("motion", [lambda t: (0.0, 0.0), lambda t: (-2.0 * t, 0.1 * t * t)],
+                         ids=["at_rest", "moving"])
+def test_body_pressure_face_means_and_shares(tmp_path, motion):
     """Upstream (+x) face C_p = 1, downstream −1, the middle of the ±y faces −0.5: the
     y faces' means hold their corners (one of each), and the shares sum to 2. Fluid in
     front of the upstream face (the face at dx = 0.2): row 1 at 0.04 and 0.07 out (C_p 2
     and 4), row 2 at 0.15 out (C_p 3); one particle beside the face's span and one
-    3 l0 out are in neither row; no fluid faces the other faces, so their rows are nan."""
+    3 l0 out are in neither row; no fluid faces the other faces, so their rows are nan.
+    The same when body and fluid move together (a prescribed motion): faces and rows
+    are found about the moving centre."""
     def cp_of(dx, dy):
         if dx > 0.1:
             return 1.0
@@ -113,7 +119,7 @@ def test_body_pressure_face_means_and_shares(tmp_path):
         return -0.5 if abs(dy) > 0.1 else 7.0  # the inner 2 × 2 is not on the ring
 
     fluid = [(0.24, 0.05, 2.0), (0.27, -0.15, 4.0), (0.35, 0.0, 3.0), (0.25, 0.25, 99.0), (0.55, 0.0, 99.0)]
-    write_square_snapshots(tmp_path, cp_of, [0.0, 0.1, 0.2, 0.3], fluid)
+    write_square_snapshots(tmp_path, cp_of, [0.0, 0.1, 0.2, 0.3], fluid, motion)
     rows, used = analysis.body_pressure(str(tmp_path))
     assert used == 2  # the snapshots before average_from (t < 0.2) are left out
     by = {r.face: r for r in rows}

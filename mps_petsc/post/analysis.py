@@ -196,6 +196,11 @@ def body_pressure(run) -> tuple[list[FaceRow], int]:
     l0 < s ≤ 2 l0, s the distance out from the face. A gradient whose pair force on
     the body reads the fluid's pressure as well as the ring's (pair reaction) sees
     these rows; a jump between the ring and row 1 is where the two drag measures part.
+
+    A body that moves (``boundaries.prescribed_motion``, SPHERIC Test 6) is followed:
+    its centre in a snapshot is the case's centre plus the displacement of the mean
+    position of the body-kind particles since the first snapshot (a rigid motion
+    without rotation moves every particle by the same vector).
     Returns the rows and the number of snapshots used."""
     run = _as_run(run)
     outdir, case = run.outdir, run.case
@@ -212,10 +217,11 @@ def body_pressure(run) -> tuple[list[FaceRow], int]:
     V = np.asarray(drag_cfg["velocity"], dtype=float)
     speed = float(np.hypot(*V))
     q, L = 0.5 * rho * speed**2, drag_cfg.get("length") or body["side"]
-    centre = np.asarray(body["center"])
     t_from = drag_cfg.get("average_from") or 0.0
     faces = {}  # (axis, sign) -> per-snapshot (mean C_p, C_d share, fluid row 1, row 2)
     used = 0
+    first = run.snapshot(0, ("kind", "position")) if len(run.times) else None
+    start = first["position"][first["kind"] == BODY].mean(axis=0) if first is not None else None
     for k, t in enumerate(run.times):
         if t < t_from - 1e-12:
             continue
@@ -223,6 +229,7 @@ def body_pressure(run) -> tuple[list[FaceRow], int]:
         kind, x_all, p_all = s["kind"], s["position"], s["pressure"]
         cp_all = (p_all - rho * g * (h - x_all[:, 1])) / q
         b = kind == BODY
+        centre = np.asarray(body["center"]) + (x_all[b].mean(axis=0) - start)  # follows a moving body
         x, cp = x_all[b], cp_all[b]
         normal = ring_normals(x - centre, body["side"], l0)
         d_fluid = x_all[kind == FLUID] - centre
