@@ -22,7 +22,7 @@ import pytest
 import yaml
 
 from conftest import CASES, run_program
-from mps_petsc import config, geometry
+from mps_petsc import config, geometry, load
 from mps_petsc.particles import BODY, DUMMY, FLUID, WALL
 from test_cli import _check_one_line_error, describe, set_key, set_keys, write_case
 
@@ -415,3 +415,19 @@ def test_proposed_cases_follow_the_thesis(name, tmp_path):
     assert "not the thesis's" in open(CASES / "square_546_cmps_hl.yaml").read()
     proc = run_program([path, f"output.dir={tmp_path}/o", "--check"], timeout=60)
     assert proc.returncode == 0, describe(proc)
+
+
+def test_shipped_thesis_model_runs_0_3_s_on_2_ranks(tmp_path):
+    """Issue 19: cases/square_546.yaml as shipped (the thesis's model with its own
+    operators, every check on at its default) runs 0.3 s (3000 steps) on 2 ranks and
+    finishes with no check tripped; the drag is recorded and finite, and the step's
+    pinning of isolated pressure blocks is reported in every diagnostics row."""
+    out = tmp_path / "o"
+    proc = run_program([CASES / "square_546.yaml", "time.end=0.3", f"output.dir={out}", "output.every=0.3"],
+                       n=2, timeout=900)
+    assert proc.returncode == 0, describe(proc)
+    info = json.load(open(out / "run.json"))
+    assert info["status"] == "finished" and info["steps"] == 3000 and not info.get("failure")
+    assert info["time"] == pytest.approx(0.3, abs=1e-9)
+    d = load(out).diagnostics
+    assert np.all(np.isfinite(d["cd"])) and np.all(d["pinned_blocks"] >= 0)
