@@ -65,7 +65,7 @@ RCOND_MIN = 1e-3  # see the module docstring
 MIN_NEIGHBOURS = 6
 COMPONENTS = ("x", "y", "xx", "xy", "yy")
 
-__all__ = ["LeastSquares", "fit_for", "gradient", "divergence", "laplacian", "FULL", "FIRST_ORDER",
+__all__ = ["LeastSquares", "fit_for", "first_order_rows", "gradient", "divergence", "laplacian", "FULL", "FIRST_ORDER",
            "NO_FIT", "RADIUS_RATIO", "RCOND_MIN", "MIN_NEIGHBOURS"]
 
 
@@ -163,6 +163,24 @@ def fit_for(pairs: Pairs, ref, radius: float | None = None) -> LeastSquares:
     fit = LeastSquares(pairs, ref.l0, radius, fallback_laplacian=2.0 * 2 / (ref.lam * ref.n0) * pairs.w)
     pairs._lsmps_fit = (pairs.dx, (ref, radius), fit)
     return fit
+
+
+def first_order_rows(pairs: Pairs, l0: float, radius: float | None = None) -> np.ndarray:
+    """(m, 2) rows of the first-order fit's gradient, the same weights and scaled offsets
+    as the 5-term fit but the basis (s_x, s_y) alone (the 2 × 2 block of M_i):
+    c_ij = (1/r_s) w_ij M1_i⁻¹ s_ij, M1_i = Σ_j w_ij s_ij s_ijᵀ (0 where M1_i is singular).
+    Exact for linear fields, O(r_s ∂²φ) otherwise (the fallback the kernel uses where
+    the 5-term fit is ill-conditioned). Used by ``scheme.surface_gradient: first_order``
+    (mps_petsc.timestep: the pressure gradient in the band of a free surface)."""
+    radius = RADIUS_RATIO * l0 if radius is None else float(radius)
+    w = np.where(pairs.r < radius, (1.0 - pairs.r / radius) ** 2, 0.0)
+    sx, sy = pairs.dx[:, 0] / l0, pairs.dx[:, 1] / l0
+    mxx, mxy, myy = pairs.sum_i(w * sx * sx), pairs.sum_i(w * sx * sy), pairs.sum_i(w * sy * sy)
+    det = mxx * myy - mxy * mxy
+    ok = det > 1e-12 * np.maximum(mxx * myy, 1e-300)
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    a, b, c = (myy * inv)[pairs.i], (-mxy * inv)[pairs.i], (mxx * inv)[pairs.i]
+    return np.stack([w * (a * sx + b * sy), w * (b * sx + c * sy)], axis=1) / l0
 
 
 def gradient(pairs: Pairs, phi, phi_min, ref, select=None) -> np.ndarray:

@@ -32,6 +32,25 @@ fluid fit that read the wall's own velocity would impose the no-penetration twic
 ∂P/∂n = ρg·n rows), and walls are never free-surface rows (a P = 0 wall above the
 water puts a kink into the fits at the contact line).
 
+``scheme.dummy_pressure`` (true in the preset; ``extrapolated`` only): the dummy
+particles carry the extrapolated pressure too, as every wall particle within the
+kernel's support does in Adami et al. (their eq. 27 is for all of them), so that
+the fit of a fluid particle beside a wall sees three pressure-carrying wall layers,
+as many as a fluid particle inside sees on each side. Why (measured, still tank,
+l0 = 10 mm): with the wall layer alone the fit of the first fluid column is one
+layer deep on the wall side, and the projection u* → u* − (Δt/ρ)∇P, with the PPE
+Laplacian not the product of the divergence and gradient it is paired with (the
+least-squares rows: L ≠ D G), has an eigenvalue above 1 for the normal velocity of
+that column alternating row by row: 1.0156 per step (the map assembled from the
+step's own rows, scipy eig), a velocity seeded in that pattern doubles every 0.050 s
+whatever the shifting, the viscosity or the density-error term (each switched
+off: doubling 0.050 s), and the run stops at 1.71 s. With the dummies' rows the
+seeded pattern decays (1e-6 m/s → 0.95e-6 m/s in 0.15 s) and the assembled map's
+eigenvalues of that column are ≤ 1 (docs/lsmps.md). Dummies far from the fluid get
+the mean of their neighbours (:func:`extrapolated_rows`). With the composite
+Laplacian L = D W G (W: ū* at wall rows) the map is a projection, every eigenvalue
+0 or 1 (measured); it needs a stencil two fits wide and is not done here.
+
 Both rows are written in the PPE's form Σ_j a_ij (P_j − P_i) = s_i (module ppe), on
 the Laplacian rows' scale (see each function). Wall particles with no fluid
 neighbour keep their Laplacian row (no fluid fit reaches them: pair lists are
@@ -47,7 +66,7 @@ import numpy as np
 
 from . import lsmps
 from .neighbours import Pairs
-from .particles import BODY, FLUID, WALL
+from .particles import BODY, DUMMY, FLUID, WALL
 
 
 @dataclass
@@ -61,11 +80,18 @@ class FluidSide:
     u_bar: np.ndarray
 
 
-def fluid_side(pairs: Pairs, kind: np.ndarray, velocity: np.ndarray) -> FluidSide:
+def solid_rows(kind: np.ndarray, dummies: bool = False) -> np.ndarray:
+    """Wall and body particles (and dummies with ``dummies``: scheme.dummy_pressure)."""
+    solid = (kind == WALL) | (kind == BODY)
+    return solid | (kind == DUMMY) if dummies else solid
+
+
+def fluid_side(pairs: Pairs, kind: np.ndarray, velocity: np.ndarray, dummies: bool = False) -> FluidSide:
     """m_i ∝ Σ_{j fluid} w_ij (x_j − x_i) and ū*_i = Σ_{j fluid} w_ij u*_j / Σ w_ij of
-    the owned wall and body particles of ``pairs`` (the PPE pairs at r*)."""
+    the owned wall and body particles of ``pairs`` (the PPE pairs at r*; dummies too
+    with ``dummies``)."""
     n_own, i, j = pairs.n_own, pairs.i, pairs.j
-    solid = (kind[:n_own] == WALL) | (kind[:n_own] == BODY)
+    solid = solid_rows(kind[:n_own], dummies)
     w = np.where((kind[j] == FLUID) & solid[i], pairs.w, 0.0)
     sw = pairs.sum_i(w)
     m = np.stack([pairs.sum_i(w * pairs.dx[:, 0]), pairs.sum_i(w * pairs.dx[:, 1])], axis=1)
@@ -105,7 +131,8 @@ def neumann_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, side: Fluid
 
 
 def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: np.ndarray,
-                      dirichlet: np.ndarray, gravity: np.ndarray, density: float, scale: float):
+                      dirichlet: np.ndarray, gravity: np.ndarray, density: float, scale: float,
+                      dummies: bool = False):
     """Wall rows by extrapolation of the fluid's pressure (Adami, Hu & Adams, J. Comput.
     Phys. 231 (2012) 7057, eq. 27, with the wall at rest: a_w = 0):
 
@@ -114,13 +141,27 @@ def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: 
     over the fluid j of wall or body particle w. Written in the PPE's form
     Σ_j a_ij (P_j − P_i) = s_i with a_ij = k ω_j (fluid j; 0 otherwise) and
     s_i = k ρ Σ_j ω_j g·(x_j − x_i), k = ``scale`` (the Dirichlet rows' diagonal, so
-    these rows sit on the Laplacian rows' scale). No u* enters the row."""
+    these rows sit on the Laplacian rows' scale). No u* enters the row.
+
+    ``dummies`` (scheme.dummy_pressure): the dummies are rows too, and every solid row
+    with no fluid neighbour (outer layers, corners, walls far above the water), which
+    no fluid fit reads, gets the mean of its PPE neighbours, P_w = Σ_k w_wk P_k / Σ_k
+    w_wk (a_ij = k w_ij / Σ w, s_i = 0: the original MPS row, normalised, a
+    diagonally dominant row that keeps the system well posed; the least-squares row
+    of such a particle, fitted over three or more wall layers alone, made GMRES
+    diverge in the first step, measured)."""
     n_own, i, j = pairs.n_own, pairs.i, pairs.j
-    solid = (kind[:n_own] == WALL) | (kind[:n_own] == BODY)
+    solid = solid_rows(kind[:n_own], dummies)
     w = np.where((kind[j] == FLUID) & solid[i], pairs.w, 0.0)
     sw = pairs.sum_i(w)
     rows = solid & (sw > 0) & ~dirichlet[:n_own]
     omega = w / np.where(sw > 0, sw, 1.0)[i]
     coef = np.where(rows[i], scale * omega, coef)
     rhs = scale * density * pairs.sum_i(omega * (pairs.dx @ np.asarray(gravity, dtype=np.float64)))
-    return coef, np.where(rows, rhs, source), rows
+    source = np.where(rows, rhs, source)
+    if dummies:
+        lonely = solid & (sw <= 0) & ~dirichlet[:n_own]
+        sw_all = pairs.sum_i(pairs.w)
+        coef = np.where(lonely[i], scale * pairs.w / np.where(sw_all > 0, sw_all, 1.0)[i], coef)
+        source = np.where(lonely, 0.0, source)
+    return coef, source, rows

@@ -57,6 +57,8 @@ class Scheme:
     surface_ratio: float | None = None  # free-surface pnd radius in l0 (None: r_e)
     shifting: dict | None = None  # scheme.shifting when enabled (module shifting), else None
     wall_condition: str = "ppe"  # ppe | neumann | extrapolated: the wall rows (module lsmps_walls)
+    dummy_pressure: bool = False  # dummies carry the wall rows' pressure too (lsmps_walls; lsmps preset)
+    surface_gradient: str = "fit"  # fit | first_order: ∇P in the free-surface band (timestep._gradient)
 
     @property
     def fluid_side_walls(self) -> bool:
@@ -85,4 +87,6 @@ class Scheme:
             surface_ratio=s["free_surface"]["radius"],
             shifting=dict(s["shifting"]) if s["shifting"]["enabled"] else None,
             wall_condition=s["wall_condition"],
+            dummy_pressure=s["dummy_pressure"],
+            surface_gradient=s["surface_gradient"],
         )

@@ -7,7 +7,8 @@ Tamai & Koshizuka 2014; docs/lsmps.md): least-squares gradient, Laplacian (PPE, 
 the viscous term) and divergence over r < 3.1 l0, the Δt-independent divergence
 source (sources.DivergenceRelaxed), negative pressure allowed, no collision model,
 the free-surface test on the pnd of r_e = 2.1 l0 (``free_surface.radius``, see
-model.Scheme), wall rows extrapolated from the fluid (mps_petsc.lsmps_walls),
+model.Scheme), wall rows extrapolated from the fluid, dummies included
+(``dummy_pressure``, mps_petsc.lsmps_walls),
 Fickian shifting (mps_petsc.shifting), GMRES + BoomerAMG for the non-symmetric PPE
 (mps_petsc.ppe).
 
@@ -46,6 +47,8 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.free_surface.radius": None,
         "scheme.shifting.enabled": False,
         "scheme.wall_condition": "ppe",
+        "scheme.dummy_pressure": False,
+        "scheme.surface_gradient": "fit",
     },
     "lsmps": {
         "particles.radius_ratio": 3.1,
@@ -60,6 +63,8 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.free_surface.radius": 2.1,
         "scheme.shifting.enabled": True,
         "scheme.wall_condition": "extrapolated",
+        "scheme.dummy_pressure": True,
+        "scheme.surface_gradient": "first_order",
         "solver.ksp_type": "gmres",
         "solver.pc_type": "hypre",
     },
@@ -74,6 +79,13 @@ def scheme_keys() -> dict:
         # are ∂P/∂m = (ρ/Δt)(ū* − u_w)·m through the least-squares fit; extrapolated:
         # P_w = Σ ω_j P_j + ρ Σ ω_j g·(x_w − x_j) over the fluid (module lsmps_walls)
         "wall_condition": Leaf("str", "ppe", choices=("ppe", "neumann", "extrapolated")),
+        # dummies carry the extrapolated wall pressure too, so that the fluid's fits near a
+        # wall see as many pressure-carrying layers as inside (module lsmps_walls)
+        "dummy_pressure": Leaf("bool", False),
+        # fit: the scheme's gradient everywhere; first_order: at fluid particles on or next to
+        # a free surface, the pressure gradient of the least-squares fit's linear part
+        # (lsmps.first_order_rows; needs scheme.gradient: lsmps; module timestep)
+        "surface_gradient": Leaf("str", "fit", choices=("fit", "first_order")),
         "shifting": {
             # Lind et al. 2012 particle shifting (mps_petsc.shifting); off in 'original'.
             "enabled": Leaf("bool", False),
@@ -155,6 +167,12 @@ def check(case: dict, src: str) -> None:
     if s["wall_condition"] != "ppe" and ratio < 3.1 * (1 - 1e-12):
         raise CaseError(src, "particles.radius_ratio", f"is {ratio:g} but scheme.wall_condition: {s['wall_condition']} "
                         f"belongs to the least-squares scheme (fit over r < 3.1 l0); set it >= 3.1")
+    if s["dummy_pressure"] and s["wall_condition"] != "extrapolated":
+        raise CaseError(src, "scheme.dummy_pressure", f"needs scheme.wall_condition: extrapolated, "
+                        f"not {s['wall_condition']}")
+    if s["surface_gradient"] == "first_order" and s["gradient"] != "lsmps":
+        raise CaseError(src, "scheme.surface_gradient", f"first_order is the least-squares fit's; "
+                        f"it needs scheme.gradient: lsmps, not {s['gradient']}")
     symmetric = getattr(operators.LAPLACIANS[s["laplacian"]], "symmetric", True)
     if not symmetric and str(case["solver"].get("ksp_type", "")).lower() == "cg":
         raise CaseError(src, "solver.ksp_type", f"cg needs a symmetric matrix but scheme.laplacian: "

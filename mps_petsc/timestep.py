@@ -89,9 +89,10 @@ class StepState:
         return value
 
 
-def has_pressure(kind: np.ndarray) -> np.ndarray:
-    """Particles that take part in the PPE and the gradient (all but dummies)."""
-    return kind != DUMMY
+def has_pressure(kind: np.ndarray, dummies: bool = False) -> np.ndarray:
+    """Particles that take part in the PPE and the gradient (all but dummies; all with
+    ``dummies``, scheme.dummy_pressure: module lsmps_walls)."""
+    return np.ones(len(kind), bool) if dummies else kind != DUMMY
 
 
 def skin_width(sim) -> float:
@@ -122,7 +123,8 @@ def advance(sim) -> StepInfo:
     pairs_s = _neighbours_at_rstar(sim, st)
     ppe_pairs = _pnd_at_rstar(sim, st, pairs_s, info)  # uses up pairs_s
     _free_surface(sim, st, ppe_pairs)
-    halo.refresh(ps, ["dirichlet"])  # the columns of Dirichlet neighbours are eliminated
+    # the columns of Dirichlet neighbours are eliminated (free_surface: the surface band's gradient)
+    halo.refresh(ps, ["dirichlet", "free_surface"] if sim.scheme.surface_gradient == "first_order" else ["dirichlet"])
     _pin_isolated_blocks(sim, st, ppe_pairs, halo, info)
     if sim.scheme.fluid_side_walls:
         _wall_side(sim, st, ppe_pairs)
@@ -164,7 +166,7 @@ def _ownership_and_halo(sim, st: StepState) -> Halo:
         halo = Halo(sim.slabs, ps, width=sim.ref.re + st.skin)
     st.n_own, st.kind = ps.n_own, ps["kind"]
     st.fluid = st.kind[: st.n_own] == FLUID
-    st.carries_p = has_pressure(st.kind)
+    st.carries_p = has_pressure(st.kind, sim.scheme.dummy_pressure)
     return halo
 
 
@@ -335,7 +337,7 @@ def _wall_side(sim, st: StepState, ppe_pairs: Pairs) -> None:
     the wall rows; the caller refreshes the ghosts' ``divergence_velocity``)."""
     ps = sim.particles
     with phase("mps:pnd"):
-        st.wall_side = lsmps_walls.fluid_side(ppe_pairs, st.kind, ps["velocity"])
+        st.wall_side = lsmps_walls.fluid_side(ppe_pairs, st.kind, ps["velocity"], sim.scheme.dummy_pressure)
         ps[DIV_VELOCITY] = lsmps_walls.divergence_velocity(st.wall_side, ps["velocity"], st.n_own)
 
 
@@ -387,7 +389,7 @@ def _assemble(sim, st: StepState, ppe_pairs: Pairs):
     if sim.scheme.wall_condition == "extrapolated":  # P_w from the fluid's P (Adami et al. 2012)
         lap, source, _ = lsmps_walls.extrapolated_rows(ppe_pairs, lap, source, st.kind, ps["dirichlet"],
                                                        sim.physics.gravity, sim.physics.density,
-                                                       2.0 * ops.DIM / ref.lam)
+                                                       2.0 * ops.DIM / ref.lam, sim.scheme.dummy_pressure)
     elif sim.scheme.wall_condition == "neumann":  # wall rows: ∂P/∂m through the least-squares fit
         lap, source, _ = lsmps_walls.neumann_rows(ppe_pairs, lap, source, st.take("wall_side"), ps["velocity"],
                                                   ps["dirichlet"], ref, sim.physics.density, sim.dt)
@@ -432,7 +434,18 @@ def _pressure_minimum(sim, st: StepState, ppe_pairs: Pairs) -> None:
 
 def _gradient(sim, st: StepState, ppe_pairs: Pairs) -> np.ndarray:
     """∇P^{k+1} at r* of the owned particles, zero where the gradient condition holds;
-    and the body's pressure force from the same operator."""
+    and the body's pressure force from the same operator (the scheme's gradient).
+
+    ``scheme.surface_gradient: first_order`` (the lsmps preset): at fluid particles on or
+    next to the free surface (:func:`_surface_band`) the gradient is that of the
+    least-squares fit's linear part (lsmps.first_order_rows; exact for a linear P, the
+    hydrostatic one). Why (measured, still tank, l0 = 10 mm): the 5-term fit of the row
+    below the surface is one-sided (one P = 0 row above it, three rows below), and the
+    projection with it has an eigenvalue 1.0156 per step for that row's vertical velocity
+    alternating particle by particle (the step's map assembled and solved with scipy);
+    seeded, that pattern doubles every 0.05 s and, from round-off, stops the run at
+    1.81 s; with the linear fit's gradient there it decays (1e-6 → 9e-8 m/s in 0.15 s)
+    and the map's largest eigenvalue is 1.00000 (docs/lsmps.md)."""
     ps, ref, sch = sim.particles, sim.ref, sim.scheme
     with phase("mps:correction"):
         ppe_pairs.restore_geometry(ps["position"], ref.re)
@@ -440,6 +453,13 @@ def _gradient(sim, st: StepState, ppe_pairs: Pairs) -> np.ndarray:
         # those rows of ppe_pairs (the wall rows it also computes are not used).
         p_all, p_min = ps["pressure"], ps["pressure_min"]
         grad = sch.gradient(ppe_pairs, p_all, p_min, ref)
+        if sch.surface_gradient == "first_order":  # the linear fit's gradient in the surface band
+            band = _surface_band(ps, ppe_pairs, st)
+            if band.any():
+                fit = lsmps.fit_for(ppe_pairs, ref)
+                rows = np.where(band[ppe_pairs.i][:, None], lsmps.first_order_rows(ppe_pairs, ref.l0),
+                                fit.coef[:, :2])
+                grad = np.where(band[:, None], fit.apply(rows, p_all), grad)
         no_gradient = None
         if sch.gradient_condition is not None:
             # Gradient condition (thesis eq. 3.7): no pressure gradient where
@@ -449,6 +469,14 @@ def _gradient(sim, st: StepState, ppe_pairs: Pairs) -> np.ndarray:
         body_gradient = partial(sch.gradient, ppe_pairs, p_all, p_min, ref)  # (select=...) by the body
         sim.body_force.record_pressure(ps, ppe_pairs, body_gradient, no_gradient)
     return grad
+
+
+def _surface_band(ps, pairs: Pairs, st: StepState) -> np.ndarray:
+    """Owned fluid particles that are free surface or have a free-surface neighbour
+    among ``pairs`` (the ghosts' ``free_surface`` refreshed with ``dirichlet``)."""
+    surface = ps["free_surface"].astype(bool)
+    near = pairs.count_i(surface) > 0
+    return st.fluid & (surface[: st.n_own] | near)
 
 
 # ======================================================================================

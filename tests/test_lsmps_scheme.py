@@ -8,8 +8,9 @@
    least-squares rows of a perturbed lattice, it is not symmetric, and GMRES +
    BoomerAMG returns a manufactured solution to the solver's tolerance.
 3. The source divergence_relaxed (mps_petsc.sources): sign and τ.
-4. The still tank (cases/hydrostatic.yaml, l0 = 10 mm, walls with the Neumann rows of
-   mps_petsc.lsmps_walls) with the preset: drift and bottom pressure.
+4. The still tank (cases/hydrostatic.yaml, l0 = 10 mm, walls and dummies with the
+   extrapolated rows of mps_petsc.lsmps_walls, the first-order gradient in the surface
+   band) with the preset: 2 s, drift and bottom pressure.
 5. The preset on 1 and 3 ranks, and restart.
 """
 
@@ -261,22 +262,37 @@ def test_taylor_green_velocity_error_falls_with_order_at_least_1_5(tmp_path):
 # 5. The still tank with the preset (cases/hydrostatic.yaml, l0 = 10 mm)
 # --------------------------------------------------------------------------------------
 def test_still_tank_with_the_preset(tmp_path):
-    """0.5 s (500 steps) of the closed 0.3 m tank: every fluid particle within 0.1 l0 of
-    where it started, the bottom row's mean pressure within 1 % of ρg(h − y) (h the
-    surface particles' height, where P = 0 is imposed), and the surface test marking
-    the top row only (30 particles) at the end. Measured: drift 2.4e-7 l0, bottom
-    pressure 1.000000, 30 marks. (The bound is the issue's; longer runs show a
-    slowly growing mode along the side walls: v_max 1e-5 m/s at 0.9 s, doubling every
-    0.05 s, see docs/lsmps.md.)"""
+    """2 s (2000 steps) of the closed 0.3 m tank at l0 = 10 mm, 1 rank (~70 s).
+
+    Bounds (issue 16) and why they are the right ones:
+
+    - drift < 0.1 l0 for every fluid particle. Still water must not move; the modes
+      this scheme had (docs/lsmps.md: the normal velocity of the first row beside a
+      wall, and of the row below the free surface, alternating particle by particle)
+      grow by 1.4-1.6 % per step from round-off (~1e-9 m/s), so by 2 s they have either
+      decayed (the drift stays ~1e-6 l0) or moved particles by l0 and more (without
+      scheme.dummy_pressure the run stops at 1.71 s, without scheme.surface_gradient at
+      1.81 s, measured). Any bound between those decides it; 0.1 l0 is the issue's.
+    - the bottom row's mean pressure within 1 % of ρg(h − y), h the height of the
+      surface particles, where P = 0 is imposed: with both wall rows and the fits exact
+      for a linear field the discrete column is hydrostatic to the solver's tolerance
+      (rtol 1e-8), so 1 % (the issue's bound) only fails on a wrong wall or surface
+      row. (Against the block's face, half a spacing higher, the same run is 1.69 %
+      low: ρg l0/2 over ρg(h + l0/2), where the Dirichlet rows sit, not an error of the
+      solve; docs/results/lsmps_still_water.md.)
+    - 30 surface marks (the top row) at the end: the surface test still sees an
+      undisturbed top row.
+
+    Measured: drift 3.9e-7 l0, bottom pressure 1.000000, 30 marks, v_max 1.3e-9 m/s."""
     from mps_petsc import load
 
     out = tmp_path / "still"
-    proc = run_program([HYDRO, "scheme.preset=lsmps", "time.end=0.5", "output.every=0.5", f"output.dir={out}"],
-                       timeout=300)
+    proc = run_program([HYDRO, "scheme.preset=lsmps", "time.end=2.0", "output.every=1.0", f"output.dir={out}"],
+                       timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     run = load(out)
     first, last = run.snapshot(0), run.snapshot(-1)
-    assert last.time == pytest.approx(0.5)
+    assert last.time == pytest.approx(2.0)
     fluid = first["kind"] == 0
     assert np.array_equal(first["id"], last["id"])
     l0 = run.case["particles"]["spacing"]
@@ -287,11 +303,37 @@ def test_still_tank_with_the_preset(tmp_path):
     p = last["pressure"][fluid]
     ratio = p[bottom].mean() / (1000.0 * 9.81 * (h - y0[bottom].mean()))
     marks = int(last["free_surface"][fluid].sum())
-    print(f"still tank, preset lsmps, 0.5 s: drift {drift:.2e} l0, bottom P / rho g (h - y) = {ratio:.6f}, "
-          f"{marks} surface marks")
+    vmax = np.hypot(*last["velocity"][fluid].T).max()
+    print(f"still tank, preset lsmps, 2 s: drift {drift:.2e} l0, bottom P / rho g (h - y) = {ratio:.6f}, "
+          f"{marks} surface marks, v_max {vmax:.2e} m/s")
     assert drift < 0.1
     assert abs(ratio - 1.0) < 0.01
     assert marks == 30
+
+
+def test_first_order_rows_are_exact_for_a_linear_field():
+    """lsmps.first_order_rows (scheme.surface_gradient: first_order): on a perturbed
+    lattice, cut by a free edge (one-sided neighbourhoods), the rows give the gradient
+    of a linear field to round-off (bound 1e-10 against O(1) values), and are really the
+    linear fit: the gradient of f = y²/l0 (∂y f = 2y/l0) at the one-sided edge row is off
+    by O(1), the curvature times the neighbourhood's mean offset (the 5-term fit
+    would be exact there)."""
+    l0 = 0.01
+    ref = ops.Reference.from_lattice(l0, lsmps.RADIUS_RATIO)
+    pos, idx = square_lattice(12, l0, 0.2, 5)
+    pairs = PairList(pos, len(pos), 1.05 * ref.re).at(pos, ref.re)
+    rows = lsmps.first_order_rows(pairs, l0)
+    x, y = pos[:, 0], pos[:, 1]
+    fit = lsmps.fit_for(pairs, ref)
+    grad = fit.apply(rows, 3.0 * x - 2.0 * y + 1.0)
+    assert np.abs(grad - [3.0, -2.0]).max() < 1e-10
+    top = idx[:, 1] == 11  # one-sided: the free edge
+    g2 = fit.apply(rows, y**2 / l0)  # ∂y = 2y/l0, O(1)
+    err = np.abs(g2[top, 1] - 2 * y[top] / l0)
+    print(f"first-order rows, quadratic field at the edge row: error {err.min():.3f} .. {err.max():.3f}")
+    assert np.abs(fit.gradient(y**2 / l0)[top, 1] - 2 * y[top] / l0).max() < 1e-8  # the 5-term fit: exact
+    assert err.max() > 0.1  # the quadratic's error at a one-sided row: first order, not exact
+    assert err.max() < 3.0
 
 
 # --------------------------------------------------------------------------------------
