@@ -12,20 +12,41 @@
 #                   without its extra Dirichlet rule and pair-reaction drag, so that only
 #                   the operators change)
 #   cmps_hl_hv_no_gc  the same without (3.7)
-# About 1 h 40 min on 2 cores when every member survives; failures end sooner.
+# The 546-particle cells of the original operators ran on 2 ranks (group square_survival);
+# the rest on 1 rank, two groups at a time (a 2-rank run of 900-3000 particles costs this
+# 2-core machine about twice the core-seconds of a 1-rank one, and the rank count changes
+# a run only at solver tolerance: docs/results/ranks.md). Groups can run side by side:
+#   python -m mps_petsc.study studies/square_survival.yaml --group n2281_thesis &
+#   python -m mps_petsc.study studies/square_survival.yaml --group cmps_546 ...
+#   python -m mps_petsc.study studies/square_survival.yaml --report      # the merged tables
+# About 3 h of one core when every member survives; failures end sooner.
 name: square_survival
 output: out/studies/square_survival
 timeout_s: 1800
 overrides: [diagnostics.progress_seconds=120]
-cases:
-  - cases/square_546.yaml
-  - cases/square_2281.yaml
-variants:
-  thesis: []
-  thesis_no_gc: [scheme.gradient_condition=null]
-  cmps_hl_hv: [scheme.gradient=cmps_printed, scheme.laplacian=high_order, scheme.viscosity=high_order]
-  cmps_hl_hv_no_gc: [scheme.gradient=cmps_printed, scheme.laplacian=high_order, scheme.viscosity=high_order,
-                     scheme.gradient_condition=null]
 solvers: {case: []}
-ranks: [2]
 ensemble: {members: 8, jitter: 1.0e-6, seed: 1}
+groups:
+  - name: square_survival
+    cases: [cases/square_546.yaml]
+    ranks: [2]
+    variants:
+      thesis: []
+      thesis_no_gc: [scheme.gradient_condition=null]
+  - name: cmps_546
+    cases: [cases/square_546.yaml]
+    ranks: [1]
+    variants: &cmps
+      cmps_hl_hv: [scheme.gradient=cmps_printed, scheme.laplacian=high_order, scheme.viscosity=high_order]
+      cmps_hl_hv_no_gc: [scheme.gradient=cmps_printed, scheme.laplacian=high_order, scheme.viscosity=high_order,
+                         scheme.gradient_condition=null]
+  - name: n2281_thesis
+    cases: [cases/square_2281.yaml]
+    ranks: [1]
+    variants:
+      thesis: []
+      thesis_no_gc: [scheme.gradient_condition=null]
+  - name: n2281_cmps
+    cases: [cases/square_2281.yaml]
+    ranks: [1]
+    variants: *cmps

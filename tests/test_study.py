@@ -418,3 +418,35 @@ ensemble: {{members: 2, jitter: 1.0e-6}}
     assert members == ["0", "1"]
     assert "| square_546 | default | default | 1 | 2/2 |" in (out / "ensemble.md").read_text()
     assert (out / "ensemble_cd.png").read_bytes().startswith(PNG_SIGNATURE)
+
+
+def test_group_runs_one_group_and_report_merges(tmp_path):
+    """--group runs one group's runs only, and the tables also hold what the other groups
+    finished before; --report runs nothing and rewrites the tables from what is there; an
+    unknown group is a one-line error. The dam break, 10 steps, 1 rank."""
+    out = tmp_path / "out"
+    path = _write(tmp_path, f"""
+name: grouped
+output: {out}
+overrides: [time.end=0.01, diagnostics.progress_seconds=60]
+cases: [{DAM}]
+groups:
+  - {{name: a}}
+  - {{name: b, variants: {{hl: [scheme.laplacian=high_order]}}}}
+""")
+
+    def rows():
+        with open(out / "study.csv", newline="") as fh:
+            return sorted(r["group"] for r in csv.DictReader(fh))
+
+    p = _run([sys.executable, "-m", "mps_petsc.study", path, "--group", "a"], ROOT, 240)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    assert rows() == ["a"] and not (out / "runs" / "b").exists()
+    p = _run([sys.executable, "-m", "mps_petsc.study", path, "--group", "b"], ROOT, 240)
+    assert p.returncode == 0 and rows() == ["a", "b"]  # a's run read back, not run again
+    assert "0 of 2 runs" not in p.stdout and "1 of 2 runs" in p.stdout
+    (out / "study.csv").unlink()
+    p = _run([sys.executable, "-m", "mps_petsc.study", path, "--report"], ROOT, 240)
+    assert p.returncode == 0 and "0 of 2 runs" in p.stdout and rows() == ["a", "b"]
+    p = _run([sys.executable, "-m", "mps_petsc.study", path, "--group", "c"], ROOT, 60)
+    assert p.returncode == 2 and "--group: no group named c" in p.stderr

@@ -2,7 +2,7 @@
 
 Usage::
 
-    python -m mps_petsc.study STUDY.yaml [--out DIR] [--dry-run] [--reuse]
+    python -m mps_petsc.study STUDY.yaml [--out DIR] [--dry-run] [--reuse] [--group NAME ...] [--report]
 
 A study file names base cases (resolutions), variants (named sets of ``key=value``
 overrides), solver option sets (named lists of PETSc flags), rank counts and one error
@@ -76,6 +76,22 @@ def _kill(proc, grace=10.0):
             continue
 
 
+def finished_before(run: RunSpec) -> dict | None:
+    """The result an earlier study recorded for ``run`` (its ``study_run.json``), if that
+    was the same command and left a run.json; else None."""
+    marker = run.outdir / "study_run.json"
+    if not marker.is_file() or not (run.outdir / "run.json").is_file():
+        return None
+    try:
+        old = json.loads(marker.read_text())
+    except ValueError:
+        return None
+    cmd = command(run)
+    if old.get("command") != cmd[cmd.index("-m"):]:
+        return None
+    return {**old["result"], "reused": True}
+
+
 def execute(run: RunSpec, timeout_s: float, reuse: bool = False) -> dict:
     """Run one case (or reuse a finished one with the same command); return
     ``{exit_code, elapsed_s, timed_out, load_before, reused}``. The run's stdout and
@@ -83,13 +99,10 @@ def execute(run: RunSpec, timeout_s: float, reuse: bool = False) -> dict:
     command so that ``--reuse`` knows what made the directory."""
     cmd = command(run)
     marker = run.outdir / "study_run.json"
-    if reuse and marker.is_file():
-        try:
-            old = json.loads(marker.read_text())
-        except ValueError:
-            old = {}
-        if old.get("command") == cmd[cmd.index("-m"):] and (run.outdir / "run.json").is_file():
-            return {**old["result"], "reused": True}
+    if reuse:
+        old = finished_before(run)
+        if old is not None:
+            return old
     if run.outdir.exists():
         shutil.rmtree(run.outdir)  # no stale file of an earlier run may be read as this one's
     run.outdir.mkdir(parents=True)
@@ -133,6 +146,11 @@ def _parser():
     p.add_argument("--dry-run", action="store_true", help="check the study and print its runs; run nothing")
     p.add_argument("--reuse", action="store_true",
                    help="keep runs whose directory holds a run of the same command")
+    p.add_argument("--group", action="append", metavar="NAME",
+                   help="run only this group (repeatable); the tables also hold the other groups' "
+                        "runs that an earlier or concurrent study finished")
+    p.add_argument("--report", action="store_true",
+                   help="run nothing: rewrite the tables from the runs already in the output directory")
     return p
 
 
@@ -148,6 +166,12 @@ def main(argv=None) -> int:
     except CaseError as exc:
         print(f"mps_petsc.study: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    if args.group:
+        unknown = sorted(set(args.group) - {g.name for g in study.groups})
+        if unknown:
+            print(f"mps_petsc.study: {study.path}: --group: no group named {', '.join(unknown)} "
+                  f"(groups: {', '.join(g.name for g in study.groups)})", file=sys.stderr)
+            return EXIT_USAGE
     if args.dry_run:
         for i, r in enumerate(runs, 1):
             print(f"{i:3d} {r.label}  (l0 = {r.spacing:g} m, metric {r.group.metric})")
@@ -157,14 +181,21 @@ def main(argv=None) -> int:
     from . import report as study_report
 
     study.output.mkdir(parents=True, exist_ok=True)
-    _say(f"{study.name}: {len(runs)} runs into {study.output}")
+    todo = [] if args.report else [r for r in runs if not args.group or r.group.name in args.group]
+    chosen = {id(r) for r in todo}
+    for r in runs:  # what is already there (other groups, --report): rows, not runs
+        if id(r) not in chosen:
+            old = finished_before(r)
+            if old is not None:
+                r.row = study_report.collect(r, old)
+    _say(f"{study.name}: {len(todo)} of {len(runs)} runs into {study.output}")
     status = EXIT_OK
     try:
-        for i, r in enumerate(runs, 1):
-            _say(f"{i}/{len(runs)} {r.label} ...")
+        for i, r in enumerate(todo, 1):
+            _say(f"{i}/{len(todo)} {r.label} ...")
             r.row = study_report.collect(r, execute(r, study.timeout_s, args.reuse))
             study_report.finish(study, runs)
-            _say(f"{i}/{len(runs)} {r.label}: {study_report.one_line(r.row)}")
+            _say(f"{i}/{len(todo)} {r.label}: {study_report.one_line(r.row)}")
     except KeyboardInterrupt:
         _say("interrupted: the table holds the runs that finished")
         status = EXIT_INTERRUPTED
