@@ -41,19 +41,23 @@ l0 = 10 mm): with the wall layer alone the fit of the first fluid column is one
 layer deep on the wall side, and the projection u* → u* − (Δt/ρ)∇P, with the PPE
 Laplacian not the product of the divergence and gradient it is paired with (the
 least-squares rows: L ≠ D G), has an eigenvalue above 1 for the normal velocity of
-that column alternating row by row: 1.0156 per step (the map assembled from the
-step's own rows, scipy eig), a velocity seeded in that pattern doubles every 0.050 s
-whatever the shifting, the viscosity or the density-error term (each switched
-off: doubling 0.050 s), and the run stops at 1.71 s. With the dummies' rows the
-seeded pattern decays (1e-6 m/s → 0.95e-6 m/s in 0.15 s) and the assembled map's
-eigenvalues of that column are ≤ 1 (docs/lsmps.md). Dummies far from the fluid get
+the first row beside the walls alternating particle by particle: 1.0157 per step
+(the map assembled from the step's own rows, scipy eig), a velocity seeded in that
+pattern in the side columns grows 8.5 times in 0.15 s (doubling 0.049 s) whatever the
+shifting, the viscosity or the density-error term (each switched off: 8.5, 8.6 and
+9.5 times), and from round-off the run stops at 1.71 s. With the dummies' rows the
+seeded pattern decays (1e-6 m/s → 0.95e-6 m/s in 0.15 s); with it and
+``scheme.surface_gradient: first_order`` (the same kind of mode below the free
+surface, module timestep) the assembled map has no eigenvalue above 1 (max |λ| − 1 =
+1.4e-14; run_scripts/lsmps_modes_eig.py, docs/lsmps.md). Dummies far from the fluid get
 the mean of their neighbours (:func:`extrapolated_rows`). With the composite
-Laplacian L = D W G (W: ū* at wall rows) the map is a projection, every eigenvalue
-0 or 1 (measured); it needs a stencil two fits wide and is not done here.
+Laplacian L = D W G (W: ū* at wall rows) in the fluid rows the map is a projection
+(|M² − M| 6e-10, largest |λ| 1, measured); it needs a stencil two fits wide and is
+not done here.
 
 Both rows are written in the PPE's form Σ_j a_ij (P_j − P_i) = s_i (module ppe), on
 the Laplacian rows' scale (see each function). Wall particles with no fluid
-neighbour keep their Laplacian row (no fluid fit reaches them: pair lists are
+neighbour keep their Laplacian row (without ``dummy_pressure``) (no fluid fit reaches them: pair lists are
 symmetric). Moving walls: ``extrapolated`` leaves out the wall's acceleration a_w
 (Adami's (g − a_w)): exact for walls at rest or in uniform motion.
 """

@@ -443,7 +443,7 @@ def _gradient(sim, st: StepState, ppe_pairs: Pairs) -> np.ndarray:
     below the surface is one-sided (one P = 0 row above it, three rows below), and the
     projection with it has an eigenvalue 1.0156 per step for that row's vertical velocity
     alternating particle by particle (the step's map assembled and solved with scipy);
-    seeded, that pattern doubles every 0.05 s and, from round-off, stops the run at
+    seeded, that pattern doubles every 0.047 s and, from round-off, stops the run at
     1.81 s; with the linear fit's gradient there it decays (1e-6 → 9e-8 m/s in 0.15 s)
     and the map's largest eigenvalue is 1.00000 (docs/lsmps.md)."""
     ps, ref, sch = sim.particles, sim.ref, sim.scheme
