@@ -378,18 +378,20 @@ def _member(group, k, outdir, **row):
 
 def test_ensemble_summary_counts_survivors_and_spreads(tmp_path):
     """Four members, two of which stop: the fraction, the sorted failure times, the
-    reasons with their counts, and C_d's mean and sample deviation over the survivors
+    quantities that stopped them with their counts, and C_d's mean and sample deviation over the survivors
     (1.0 and 3.0: mean 2, std sqrt(2)) and over all four (mean 2.5)."""
     from mps_petsc.study import ensemble
 
     g = types.SimpleNamespace(name="g", ensemble={"members": 4, "jitter": 1e-6, "seed": 1, "ksp_rtol": None})
     runs = [_member(g, 0, tmp_path, cd_window=1.0, cd_all=1.5),
-            _member(g, 1, tmp_path, status="failed", time=0.5, reason="penetration", cd_window=2.0, cd_all=2.0),
+            _member(g, 1, tmp_path, status="failed", time=0.5, cd_window=2.0, cd_all=2.0,
+                    reason="step 5000, t = 0.5 s: velocity blow-up: speed 20 m/s > 12 m/s (particle ids [3])"),
             _member(g, 2, tmp_path, cd_window=3.0, cd_all=2.5),
-            _member(g, 3, tmp_path, status="failed", time=0.25, reason="penetration", cd_window=4.0, cd_all=3.0)]
+            _member(g, 3, tmp_path, status="failed", time=0.25, cd_window=4.0, cd_all=3.0,
+                    reason="step 2500, t = 0.25 s: velocity blow-up: speed 14 m/s > 12 m/s (particle ids [9])")]
     (c,) = ensemble.summarise(runs)
     assert (c["members"], c["survived"], c["fraction"]) == (4, 2, 0.5)
-    assert c["failure_times"] == [0.25, 0.5] and c["reasons"] == [("penetration", 2)]
+    assert c["failure_times"] == [0.25, 0.5] and c["reasons"] == [("velocity blow-up", 2)]  # by quantity
     s = c["cd_window_survivors"]
     assert (s["n"], s["mean"], s["min"], s["max"]) == (2, 2.0, 1.0, 3.0)
     assert s["std"] == pytest.approx(math.sqrt(2.0), rel=1e-12)

@@ -18,8 +18,9 @@ rewrites ``ensemble.md`` and ``ensemble.csv`` in its output directory, one line 
 cell (group, case, variant, solver, ranks):
 
 - ``members``, ``survived`` (status ``finished``), their fraction;
-- the failure times (run.json ``time`` of each member that stopped) and the reasons,
-  each reason with its count;
+- the failure times (run.json ``time`` of each member that stopped) and what stopped
+  them, by the quantity the check named (``velocity blow-up``, ``pnd collapse``, ...),
+  each with its count;
 - C_d over the case's averaging window (run.json ``mean_cd``: ``average_from`` to
   ``average_to`` or the end) and over every diagnostics row after step 0 (``cd``
   column), each as mean ± sample standard deviation and [min, max] over the members
@@ -34,6 +35,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+import re
 from collections import Counter, defaultdict
 from pathlib import Path
 
@@ -122,6 +124,13 @@ def member_columns(outdir: Path, summary: dict) -> dict:
 # ----------------------------------------------------------------- the summary
 
 
+def stop_kind(reason: str) -> str:
+    """What stopped a run, from run.json's reason ``step N, t = X s: QUANTITY: details``
+    (the checks' wording, docs/checks.md): the quantity, else the reason itself."""
+    m = re.match(r"^step \d+, t = [^:]+ s: ([^:]+)(:|$)", reason or "")
+    return m.group(1).strip() if m else (reason or "unknown")
+
+
 def _stats(values) -> dict:
     v = np.array([x for x in values if isinstance(x, float) and math.isfinite(x)])
     if not v.size:
@@ -154,7 +163,7 @@ def summarise(runs) -> list[dict]:
         ok = [r for r in rows if r["status"] == "finished"]
         failed = [r for r in rows if r["status"] != "finished"]
         total = members[0].group.ensemble["members"]
-        reasons = Counter(r["reason"] or r["status"] for r in failed)
+        reasons = Counter(stop_kind(r["reason"]) if r["reason"] else r["status"] for r in failed)
         out.append({
             "group": g, "case": case, "variant": variant, "solver": solver, "ranks": ranks,
             "members": len(rows), "of": total, "survived": len(ok),
@@ -235,13 +244,14 @@ def markdown(study, runs, summary) -> list[str]:
             lines.append(f"- {c['case']} / {c['variant']} / {c['solver']} / np {c['ranks']}: "
                          + "; ".join(f"{n}× {why}" for why, n in c["reasons"]))
         lines.append("")
-    lines += ["Members:", "", "| cell | member | status | t end (s) | C_d window | C_d all steps | outdir |",
-              "|---|---|---|---|---|---|---|"]
+    lines += ["Members:", "", "| cell | member | status | t end (s) | stopped by | C_d window | C_d all steps | outdir |",
+              "|---|---|---|---|---|---|---|---|"]
     for key, members in cells(runs).items():
         for m in members:
             r = m.row
+            why = "–" if r["status"] == "finished" else stop_kind(r["reason"])
             lines.append(f"| {'/'.join(map(str, key[1:4]))} np{key[4]} | {m.member} | {r['status']} | "
-                         f"{r['time']:.4f} | {r['cd_window']:.4f} | {r['cd_all']:.4f} | `{r['outdir']}` |")
+                         f"{r['time']:.4f} | {why} | {r['cd_window']:.4f} | {r['cd_all']:.4f} | `{r['outdir']}` |")
     lines.append("")
     return lines
 
