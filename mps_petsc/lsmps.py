@@ -65,7 +65,7 @@ RCOND_MIN = 1e-3  # see the module docstring
 MIN_NEIGHBOURS = 6
 COMPONENTS = ("x", "y", "xx", "xy", "yy")
 
-__all__ = ["LeastSquares", "fit_for", "first_order_rows", "gradient", "divergence", "laplacian", "FULL", "FIRST_ORDER",
+__all__ = ["LeastSquares", "fit_for", "first_order_rows", "positive_rows", "gradient", "divergence", "laplacian", "FULL", "FIRST_ORDER",
            "NO_FIT", "RADIUS_RATIO", "RCOND_MIN", "MIN_NEIGHBOURS"]
 
 
@@ -181,6 +181,33 @@ def first_order_rows(pairs: Pairs, l0: float, radius: float | None = None) -> np
     inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
     a, b, c = (myy * inv)[pairs.i], (-mxy * inv)[pairs.i], (mxx * inv)[pairs.i]
     return np.stack([w * (a * sx + b * sy), w * (b * sx + c * sy)], axis=1) / l0
+
+
+def positive_rows(pairs: Pairs, lap: np.ndarray, ref, eta: float) -> np.ndarray:
+    """The PPE Laplacian rows ``lap`` with every row whose sum is small replaced by the
+    original MPS row (the fit's own fallback, 2d/(λ n0) w_ij, eqs. 2.22–2.23):
+
+        Σ_j c_ij < η Σ_j c^MPS_ij   ⇒   c_ij ← c^MPS_ij = 2d/(λ n0) w_ij,
+
+    ``scheme.row_sum_min`` η (the lsmps preset: 0.25). Why: in the PPE's form
+    Σ_j c_ij (P_j − P_i) = s_i the row sum Σ_j c_ij is the diagonal. Where every
+    neighbour is a P = 0 row (a particle inside a splash, all of whose neighbours are
+    free surface) P_i = −s_i / Σ_j c_ij: with Σ c_ij ≤ 0 compression gives tension, and
+    as Σ c_ij → 0 any source an unbounded pressure. The 5-term fit guarantees no sign:
+    its row sum is the Laplacian of nothing (the fit has no constant term), and at a
+    sparse one-sided neighbourhood it can be negative while the fit passes the
+    condition test (measured, dam break l0 = 12 mm: a row of 13 neighbours, rcond₁
+    9.9e-3, with Σ c = −0.57 Σ c^MPS and P = 6.1e4 Pa, among neighbours at P = 0, a
+    step before a velocity blow-up; docs/lsmps.md). On a regular lattice the ratio is
+    0.725 at r_ls = 3.1 l0 (interior, beside walls with the dummies' rows, below a free
+    surface; measured: the still tank's minimum is 0.725), so η = 0.25, a third of it,
+    changes no row of a lattice; the MPS row has a positive diagonal by construction
+    (positive w), the same fallback the fit takes where M_i is ill-conditioned. Only the
+    diagonal's sign and size are bounded here (no source is cited for η: it is this
+    module's choice, from the measured ratios above)."""
+    mps_row = 2.0 * 2 / (ref.lam * ref.n0) * pairs.w
+    low = pairs.sum_i(lap) < eta * pairs.sum_i(mps_row)
+    return np.where(low[pairs.i], mps_row, lap)
 
 
 def gradient(pairs: Pairs, phi, phi_min, ref, select=None) -> np.ndarray:

@@ -55,6 +55,31 @@ Laplacian L = D W G (W: ū* at wall rows) in the fluid rows the map is a project
 (|M² − M| 6e-10, largest |λ| 1, measured); it needs a stencil two fits wide and is
 not done here.
 
+``scheme.wall_normal_velocity`` (``full`` in the preset; ``extrapolated`` only): the
+extrapolation above reads no velocity, so it supports the fluid against gravity and
+nothing more; the fluid's normal velocity into the wall meets a response only from the
+PPE rows of the fluid (the source's density error), and a free-surface particle (a
+P = 0 row) has none. Measured (dam break, l0 = 12 mm, the preset before this key):
+particle 614, the front's tip, slides down onto the floor as a free-surface particle
+with v_y = −0.62 → −0.82 m/s over 0.100–0.118 s, the pressure gradient of its fit giving
+5–9 m/s² upwards (less than g: the wall rows under it carry 40–400 Pa, ρ g times
+their depth below the fluid), and passes the floor's first layer at 0.128 s. The term
+adds the wall's condition of the projection, u^{k+1}·m = u_w·m with u^{k+1} = u* −
+(Δt/ρ)∇P, i.e. ∂P/∂m = (ρ/Δt)(u* − u_w)·m, of which ρ g·m is already in the row:
+
+    P_w = Σ_j ω_j [P_j + ρ g·(x_w − x_j) + (ρ/Δt) v_j m·(x_w − x_j)],
+    v_j = (u*_j − u_w − Δt g)·m   (full),   v_j = min((u*_j − u_w − Δt g)·m, 0)   (approach),
+
+m the wall particle's unit normal into the fluid (:func:`fluid_side`). It is Adami et
+al.'s eq. 27 with the wall's acceleration a_w read as the acceleration that stops the
+fluid's relative normal velocity within the step, (u*_j − Δt g − u_w)·m / Δt, and the
+Neumann rows' condition (below; Matsunaga et al. 2020) written into the extrapolation.
+At rest v_j = 0 and the row is the hydrostatic one. ``approach`` keeps only fluid
+moving into the wall (a wall that pushes and does not pull); measured, it rectifies
+round-off in the still tank (drift 2.6e-5 l0 at 4 s, growing about linearly, against
+1.3e-8 l0 with ``full``) and the 6 mm dam break stops at 0.9775 s, so the preset takes
+``full`` (docs/lsmps.md, "The dam break"). ``none``: the row above.
+
 Both rows are written in the PPE's form Σ_j a_ij (P_j − P_i) = s_i (module ppe), on
 the Laplacian rows' scale (see each function). Wall particles with no fluid
 neighbour keep their Laplacian row (without ``dummy_pressure``) (no fluid fit reaches them: pair lists are
@@ -136,7 +161,8 @@ def neumann_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, side: Fluid
 
 def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: np.ndarray,
                       dirichlet: np.ndarray, gravity: np.ndarray, density: float, scale: float,
-                      dummies: bool = False):
+                      dummies: bool = False, normal_velocity: str = "none", side: FluidSide | None = None,
+                      velocity: np.ndarray | None = None, dt: float = 0.0):
     """Wall rows by extrapolation of the fluid's pressure (Adami, Hu & Adams, J. Comput.
     Phys. 231 (2012) 7057, eq. 27, with the wall at rest: a_w = 0):
 
@@ -161,7 +187,10 @@ def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: 
     rows = solid & (sw > 0) & ~dirichlet[:n_own]
     omega = w / np.where(sw > 0, sw, 1.0)[i]
     coef = np.where(rows[i], scale * omega, coef)
-    rhs = scale * density * pairs.sum_i(omega * (pairs.dx @ np.asarray(gravity, dtype=np.float64)))
+    g = np.asarray(gravity, dtype=np.float64)
+    rhs = scale * density * pairs.sum_i(omega * (pairs.dx @ g))
+    if normal_velocity != "none":
+        rhs = rhs + scale * normal_velocity_term(pairs, omega, side, velocity, g, density, dt, normal_velocity)
     source = np.where(rows, rhs, source)
     if dummies:
         lonely = solid & (sw <= 0) & ~dirichlet[:n_own]
@@ -169,3 +198,20 @@ def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: 
         coef = np.where(lonely[i], scale * pairs.w / np.where(sw_all > 0, sw_all, 1.0)[i], coef)
         source = np.where(lonely, 0.0, source)
     return coef, source, rows
+
+
+def normal_velocity_term(pairs: Pairs, omega: np.ndarray, side: FluidSide, velocity: np.ndarray,
+                         gravity: np.ndarray, density: float, dt: float, mode: str) -> np.ndarray:
+    """(ρ/Δt) Σ_j ω_j v_j m·(x_j − x_w) per owned row i (the wall w): the source-side form
+    of the part of the extrapolation P_w = Σ ω_j [P_j + ρ g·(x_w − x_j) + (ρ/Δt) v_j m·(x_w − x_j)]
+    that holds the fluid's normal velocity relative to the wall; v_j = (u*_j − u_w −
+    Δt g)·m (module docstring: scheme.wall_normal_velocity), with ``mode`` "approach"
+    min(v_j, 0) (only fluid moving into the wall)."""
+    i, j = pairs.i, pairs.j
+    m = side.m[i]
+    v = ((velocity[j] - velocity[i] - dt * gravity) * m).sum(axis=1)
+    if mode == "approach":
+        v = np.minimum(v, 0.0)
+    # dx = x_j − x_w; the row k(Σ ω_j P_j − P_w) = s_w with s_w/k = (ρ/Δt) Σ ω_j v_j m·dx
+    # gives P_w = Σ ω_j P_j + (ρ/Δt) Σ ω_j v_j m·(x_w − x_j)
+    return density / dt * pairs.sum_i(omega * v * (m * pairs.dx).sum(axis=1))

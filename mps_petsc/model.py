@@ -59,6 +59,8 @@ class Scheme:
     wall_condition: str = "ppe"  # ppe | neumann | extrapolated: the wall rows (module lsmps_walls)
     dummy_pressure: bool = False  # dummies carry the wall rows' pressure too (lsmps_walls; lsmps preset)
     surface_gradient: str = "fit"  # fit | first_order: ∇P in the free-surface band (timestep._gradient)
+    wall_normal_velocity: str = "none"  # none | approach | full: the extrapolated wall rows' u·n term (lsmps_walls)
+    row_sum_min: float = 0.0  # η of lsmps.positive_rows (PPE rows with Σc < η Σc_MPS take the MPS row); 0: off
 
     @property
     def fluid_side_walls(self) -> bool:
@@ -89,4 +91,6 @@ class Scheme:
             wall_condition=s["wall_condition"],
             dummy_pressure=s["dummy_pressure"],
             surface_gradient=s["surface_gradient"],
+            wall_normal_velocity=s["wall_normal_velocity"],
+            row_sum_min=s["row_sum_min"],
         )

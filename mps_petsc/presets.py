@@ -8,7 +8,10 @@ the viscous term) and divergence over r < 3.1 l0, the Δt-independent divergence
 source (sources.DivergenceRelaxed), negative pressure allowed, no collision model,
 the free-surface test on the pnd of r_e = 2.1 l0 (``free_surface.radius``, see
 model.Scheme), wall rows extrapolated from the fluid, dummies included
-(``dummy_pressure``, mps_petsc.lsmps_walls),
+(``dummy_pressure``, mps_petsc.lsmps_walls), with the fluid's normal velocity
+(``wall_normal_velocity: full``, lsmps_walls), the MPS row where a least-squares PPE
+row's sum is below 0.25 of the MPS row's (``row_sum_min``, lsmps.positive_rows), the
+collision model at 0.5 l0 (mps_petsc.collision; docs/lsmps.md, "The dam break"),
 Fickian shifting (mps_petsc.shifting), GMRES + BoomerAMG for the non-symmetric PPE
 (mps_petsc.ppe).
 
@@ -49,6 +52,8 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.wall_condition": "ppe",
         "scheme.dummy_pressure": False,
         "scheme.surface_gradient": "fit",
+        "scheme.wall_normal_velocity": "none",
+        "scheme.row_sum_min": 0.0,
     },
     "lsmps": {
         "particles.radius_ratio": 3.1,
@@ -59,12 +64,14 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.source_params": {},
         "scheme.negative_pressure": "allow",
         "scheme.gradient_condition": None,
-        "scheme.collision.distance": None,
+        "scheme.collision.distance": 0.5,
         "scheme.free_surface.radius": 2.1,
         "scheme.shifting.enabled": True,
         "scheme.wall_condition": "extrapolated",
         "scheme.dummy_pressure": True,
         "scheme.surface_gradient": "first_order",
+        "scheme.wall_normal_velocity": "full",
+        "scheme.row_sum_min": 0.25,
         "solver.ksp_type": "gmres",
         "solver.pc_type": "hypre",
     },
@@ -86,6 +93,12 @@ def scheme_keys() -> dict:
         # a free surface, the pressure gradient of the least-squares fit's linear part
         # (lsmps.first_order_rows; needs scheme.gradient: lsmps; module timestep)
         "surface_gradient": Leaf("str", "fit", choices=("fit", "first_order")),
+        # none: P_w = Σ ω_j [P_j + ρ g·(x_w − x_j)]; approach / full: plus (ρ/Δt) v_j m·(x_w − x_j),
+        # v_j = (u*_j − u_w − Δt g)·m, min(v_j, 0) for approach (extrapolated only; module lsmps_walls)
+        "wall_normal_velocity": Leaf("str", "none", choices=("none", "approach", "full")),
+        # η: a least-squares PPE row with Σ_j c_ij < η Σ_j c^MPS_ij takes the original MPS row
+        # (lsmps.positive_rows; 0: off; needs scheme.laplacian: lsmps)
+        "row_sum_min": Leaf("float", 0.0, non_negative),
         "shifting": {
             # Lind et al. 2012 particle shifting (mps_petsc.shifting); off in 'original'.
             "enabled": Leaf("bool", False),
@@ -170,6 +183,12 @@ def check(case: dict, src: str) -> None:
     if s["dummy_pressure"] and s["wall_condition"] != "extrapolated":
         raise CaseError(src, "scheme.dummy_pressure", f"needs scheme.wall_condition: extrapolated, "
                         f"not {s['wall_condition']}")
+    if s["wall_normal_velocity"] != "none" and s["wall_condition"] != "extrapolated":
+        raise CaseError(src, "scheme.wall_normal_velocity", f"needs scheme.wall_condition: extrapolated, "
+                        f"not {s['wall_condition']}")
+    if s["row_sum_min"] > 0 and s["laplacian"] != "lsmps":
+        raise CaseError(src, "scheme.row_sum_min", f"bounds the least-squares Laplacian's rows; "
+                        f"it needs scheme.laplacian: lsmps, not {s['laplacian']}")
     if s["surface_gradient"] == "first_order" and s["gradient"] != "lsmps":
         raise CaseError(src, "scheme.surface_gradient", f"first_order is the least-squares fit's; "
                         f"it needs scheme.gradient: lsmps, not {s['gradient']}")

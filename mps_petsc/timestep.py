@@ -307,6 +307,8 @@ def _free_surface(sim, st: StepState, ppe_pairs: Pairs) -> None:
     ps, ref, sch, n_own = sim.particles, sim.ref, sim.scheme, st.n_own
     with phase("mps:pnd"):
         st.lap = sch.laplacian(ppe_pairs, ref)
+        if sch.row_sum_min > 0:  # least-squares rows with too small a diagonal: the MPS row
+            st.lap = lsmps.positive_rows(ppe_pairs, st.lap, ref, sch.row_sum_min)
         if sch.symmetric_laplacian:
             isolated = ppe_pairs.sum_i(st.lap) <= 0.0
         else:  # least-squares rows may sum to ≤ 0 at one-sided (wall) fits: count partners
@@ -389,7 +391,9 @@ def _assemble(sim, st: StepState, ppe_pairs: Pairs):
     if sim.scheme.wall_condition == "extrapolated":  # P_w from the fluid's P (Adami et al. 2012)
         lap, source, _ = lsmps_walls.extrapolated_rows(ppe_pairs, lap, source, st.kind, ps["dirichlet"],
                                                        sim.physics.gravity, sim.physics.density,
-                                                       2.0 * ops.DIM / ref.lam, sim.scheme.dummy_pressure)
+                                                       2.0 * ops.DIM / ref.lam, sim.scheme.dummy_pressure,
+                                                       sim.scheme.wall_normal_velocity, st.wall_side,
+                                                       ps["velocity"], sim.dt)
     elif sim.scheme.wall_condition == "neumann":  # wall rows: ∂P/∂m through the least-squares fit
         lap, source, _ = lsmps_walls.neumann_rows(ppe_pairs, lap, source, st.take("wall_side"), ps["velocity"],
                                                   ps["dirichlet"], ref, sim.physics.density, sim.dt)

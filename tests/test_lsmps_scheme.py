@@ -58,7 +58,8 @@ def test_preset_in_the_file_fills_what_is_not_written(tmp_path):
     assert s["viscosity"] == "original"  # written beside the preset: it wins
     assert case["particles"]["radius_ratio"] == 3.1
     assert case["solver"]["ksp_type"] == "gmres" and s["wall_condition"] == "extrapolated"
-    assert s["collision"]["distance"] is None and s["collision"]["restitution"] == 0.2  # the default
+    assert s["collision"]["distance"] == 0.5 and s["collision"]["restitution"] == 0.2  # the preset's, the default
+    assert s["wall_normal_velocity"] == "full" and s["row_sum_min"] == 0.25
     # the file's own radius_ratio (2.1) beside the preset wins, and is refused in one line
     path = case_file(tmp_path, {"preset": "lsmps"}, solver={})
     with pytest.raises(CaseError) as err:
@@ -309,6 +310,44 @@ def test_still_tank_with_the_preset(tmp_path):
     assert drift < 0.1
     assert abs(ratio - 1.0) < 0.01
     assert marks == 30
+
+
+DAM = CASES / "dam_break.yaml"
+
+
+def test_dam_break_with_the_preset(tmp_path):
+    """cases/dam_break.yaml with the preset at l0 = 12 mm, 0.3 s (T = 2.86), 1 rank (~5 s),
+    every check of the case on (penetration, pnd collapse, Courant, speed).
+
+    Before scheme.wall_normal_velocity, scheme.row_sum_min and the collision model were
+    in the preset a fluid particle passed into the floor at 0.128 s (exit status 3,
+    measured; the same with the three keys put back to none, 0, null): the front's tip,
+    a free-surface particle, fell onto the floor with nothing in the wall rows
+    answering its normal velocity (docs/lsmps.md). Bounds and why:
+
+    - exit status 0 and a last snapshot at 0.3 s: past the former failure by more than
+      twice its time, and before the front reaches the far wall (about 0.33 s), so the
+      test is about the run along the floor;
+    - all 648 fluid particles still there: nothing may leave the domain box by then
+      (the splash comes after the impact), and a particle deleted as an exit would hide
+      a blow-up;
+    - the front moving and inside the tank, 1 < Z = x/a < 4: a front left at the
+      column's face or past the far wall is a broken run. Its accuracy is not bounded
+      here: with this preset it lags the interFoam front (Z = 3.587 at 0.3 s against
+      3.860, measured; docs/results/lsmps_dam_break.md)."""
+    from mps_petsc import load
+
+    out = tmp_path / "dam"
+    proc = run_program([DAM, "scheme.preset=lsmps", "time.end=0.3", "output.every=0.1", f"output.dir={out}"],
+                       timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    run = load(out)
+    assert run.snapshot(-1).time == pytest.approx(0.3)
+    d = run.diagnostics
+    assert int(d["n_fluid"][-1]) == 648
+    z = float(d["front_x"][-1]) / 0.216
+    print(f"dam break with the preset, 0.3 s: front Z = {z:.4f} (interFoam 3.860)")
+    assert 1.0 < z < 4.0
 
 
 def test_first_order_rows_are_exact_for_a_linear_field():
