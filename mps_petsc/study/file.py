@@ -23,7 +23,8 @@ import yaml
 
 from ..config import load_case  # load_case: in a child only (resolve_cases)
 from ..errors import CaseError
-from . import ensemble as ensembles
+from .ensemble import member as ensemble_member
+from .ensemble import parse as parse_ensemble
 from .metrics import METRICS
 
 MATRIX_KEYS = ("cases", "variants", "solvers", "ranks", "metric", "overrides", "ensemble")
@@ -223,7 +224,7 @@ def _group(src, key, data: dict, top: dict, base: Path, name: str) -> Group:
         variants={n: _override_list(src, f"{vk}.{n}", v) for n, v in _names(src, vk, variants, "variants").items()},
         solvers={n: _flag_list(src, f"{sk}.{n}", v) for n, v in _names(src, sk, solvers, "solver option sets").items()},
         ranks=_ranks(src, rk, ranks), metric=mname, metric_params=mparams,
-        overrides=_override_list(src, ok, overrides), where=key, ensemble=ensembles.parse(src, ek, ens))
+        overrides=_override_list(src, ok, overrides), where=key, ensemble=parse_ensemble(src, ek, ens))
 
 
 def _mapping(src, key, data, allowed):
@@ -327,7 +328,7 @@ def plan(study: Study) -> list[RunSpec]:
                                         outdir, float(res["spacing"])))
                     continue
                 for k in range(g.ensemble["members"]):
-                    extra, more_flags, tail = ensembles.member(g.ensemble, k)
+                    extra, more_flags, tail = ensemble_member(g.ensemble, k)
                     runs.append(RunSpec(g, case_path, stem, vname, sname, r, overrides + extra,
                                         list(flags) + more_flags, outdir.with_name(outdir.name + tail),
                                         float(res["spacing"]), member=k))

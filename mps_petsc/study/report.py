@@ -22,7 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from ..post.results import ResultsError, load
-from . import ensemble as ensembles
+from .ensemble import describe as describe_ensemble
+from .ensemble import member_columns
+from .ensemble import write as write_ensembles
 from .metrics import METRICS, max_pressure_difference, observed_orders, relative_to_finest
 
 COLUMNS = ["group", "case", "spacing", "variant", "solver", "ranks", "particles", "steps", "time",
@@ -110,7 +112,7 @@ def collect(run, result: dict) -> dict:
         "outdir": str(out),
         "overrides": " ".join(run.overrides), "flags": shlex.join(run.flags),
         "member": "" if run.member is None else run.member,
-        **ensembles.member_columns(out, rj)}
+        **member_columns(out, rj)}
 
 
 def one_line(row: dict) -> str:
@@ -255,7 +257,7 @@ def group_markdown(study, group, runs) -> list[str]:
     out.append("Solvers: " + "; ".join(f"`{n}`: " + (f"`{shlex.join(fl)}`" if fl else "(the case's solver)")
                                        for n, fl in group.solvers.items()) + ".")
     if group.ensemble:
-        out.append(f"Ensemble: {ensembles.describe(group.ensemble)} (ensemble.md).")
+        out.append(f"Ensemble: {describe_ensemble(group.ensemble)} (ensemble.md).")
     if group.overrides:
         out.append("Overrides for every run: " + " ".join(f"`{o}`" for o in group.overrides) + ".")
     out.append("")
@@ -352,5 +354,5 @@ def finish(study, runs) -> dict:
     write_csv(paths["csv"], [r.row for r in runs if r.row])
     write_markdown(paths["md"], study, runs)
     plot_error_vs_time(paths["png"], study, runs)
-    paths.update(ensembles.write(study, runs))
+    paths.update(write_ensembles(study, runs))
     return paths
