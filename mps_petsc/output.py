@@ -255,5 +255,8 @@ class RunSummary:
                 "peak_rss_mb": rss,
                 # shapes moved onto the lattice of the run's spacing (module snap); [] if none
                 "geometry_adjusted": self.case.get("geometry_adjusted", [])}
+        if sim is not None:  # PPE blocks with no Dirichlet row pinned (module ppe_blocks), every step counted
+            data["pinned_blocks_total"] = sim.pinned_total["blocks"]
+            data["steps_with_pinned_blocks"] = sim.pinned_total["steps"]
         data.update(self.extra)
         write_json_atomic(self.path, data)

@@ -58,6 +58,7 @@ class Simulation:
             self.visc_solver = ViscousSolver(petsc_comm, case["viscous_solver"])
         self.body_force = BodyForce.from_case(case)
         self.checks = Checks(case)
+        self.pinned_total = {"blocks": 0, "steps": 0}  # over this process's steps (from a restart: since it)
         self.good = None
         self.last = StepInfo()
 
@@ -193,6 +194,9 @@ class Simulation:
         self.step_index += 1
         self.max_speed = info.max_speed
         self.last = info
+        if info.pinned_blocks:  # run.json: how often block pinning (module ppe_blocks) acted
+            self.pinned_total["blocks"] += info.pinned_blocks
+            self.pinned_total["steps"] += 1
         self.checks(self, info)
         return info
 

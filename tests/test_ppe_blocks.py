@@ -185,8 +185,8 @@ output: {dir: out/two_tanks, every: 1.0}
 def test_step_pins_a_closed_tank(tmp_path):
     """The step itself: an open tank beside a closed one filled with water (more than
     r_e apart). The closed tank's water and walls are a PPE block with no free surface,
-    so no Dirichlet row: every step pins it (diagnostics.csv ``pinned_blocks`` = 1)
-    and the solves converge, on 1 and on 3 ranks; the pressures and positions of the
+    so no Dirichlet row: every step pins it (diagnostics.csv ``pinned_blocks`` = 1,
+    run.json ``pinned_blocks_total`` = steps) and the solves converge, on 1 and on 3 ranks; the pressures and positions of the
     two agree (solves to rtol 1e-12: the parity bound of tests/test_parallel.py,
     1e-9 m, and 1e-6 of the largest pressure for P)."""
     import csv
@@ -205,7 +205,10 @@ def test_step_pins_a_closed_tank(tmp_path):
         assert len(rows) == 20
         assert all(int(r["pinned_blocks"]) == 1 for r in rows)
         assert all(int(r["ksp_reason"]) > 0 for r in rows)
-        last[ranks] = mps_petsc.load(out).snapshot(-1)
+        run = mps_petsc.load(out)
+        # run.json counts every step's pins: one block in each of the run's steps
+        assert run.summary["pinned_blocks_total"] == run.summary["steps"] == run.summary["steps_with_pinned_blocks"]
+        last[ranks] = run.snapshot(-1)
     a, b = last[1], last[3]
     np.testing.assert_array_equal(a["id"], b["id"])
     assert np.abs(a["position"] - b["position"]).max() < 1e-9
