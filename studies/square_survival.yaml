@@ -13,9 +13,10 @@
 #                   the operators change)
 #   cmps_hl_hv_no_gc  the same without (3.7)
 # The 546-particle cells of the original operators ran on 2 ranks (group square_survival);
-# the rest on 1 rank, two groups at a time (a 2-rank run of 900-3000 particles costs this
-# 2-core machine about twice the core-seconds of a 1-rank one, and the rank count changes
-# a run only at solver tolerance: docs/results/ranks.md). Groups can run side by side:
+# the rest on 1 rank, two groups at a time (on this 2-core machine a 546-particle run took
+# 67-70 s on 2 ranks, about 136 core-seconds, and 84 s on 1 rank with a second study
+# sharing the cores; the rank count changes a run only at solver tolerance:
+# docs/results/ranks.md). Groups can run side by side:
 #   python -m mps_petsc.study studies/square_survival.yaml --group n2281_thesis &
 #   python -m mps_petsc.study studies/square_survival.yaml --group cmps_546 ...
 #   python -m mps_petsc.study studies/square_survival.yaml --report      # the merged tables
