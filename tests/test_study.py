@@ -67,6 +67,13 @@ BAD_STUDIES = [
     ("cases: [{{case: {dam}, spacing: 0.024}}]\n", "cases[0].spacing: unknown key"),
     ("cases: [{{name: x}}]\n", "cases[0].case: missing required key"),
     ("cases: [{{case: {dam}, name: two words}}]\n", "cases[0].name: a name is"),
+    # ensembles (module mps_petsc.study.ensemble)
+    ("cases: [{dam}]\nensemble: {{members: 1}}\n", "ensemble.members: expected an integer >= 2"),
+    ("cases: [{dam}]\nensemble: {{members: 3, jitter: -1}}\n", "ensemble.jitter: expected a number >= 0"),
+    ("cases: [{dam}]\nensemble: {{members: 3, jitter: 0}}\n", "ensemble: an ensemble needs a perturbation"),
+    ("cases: [{dam}]\nensemble: {{members: 3, jitter: 0, ksp_rtol: [1.0e-8, 1.0e-8]}}\n", "an ensemble needs a perturbation"),
+    ("cases: [{dam}]\nensemble: {{members: 3, ksp_rtol: [2]}}\n", "ensemble.ksp_rtol: expected a list of tolerances"),
+    ("cases: [{dam}]\nensemble: {{members: 3, spread: 1}}\n", "ensemble.spread: unknown key"),
 ]
 
 
@@ -335,24 +342,6 @@ def test_reason_of_a_crashed_run_comes_from_its_log():
 
 
 # ---------------------------------------------------------------------- ensembles
-
-
-BAD_ENSEMBLES = [
-    ("ensemble: {{members: 1}}", "ensemble.members: expected an integer >= 2"),
-    ("ensemble: {{members: 3, jitter: -1}}", "ensemble.jitter: expected a number >= 0"),
-    ("ensemble: {{members: 3, jitter: 0}}", "ensemble: an ensemble needs a perturbation"),
-    ("ensemble: {{members: 3, jitter: 0, ksp_rtol: [1.0e-8, 1.0e-8]}}", "an ensemble needs a perturbation"),
-    ("ensemble: {{members: 3, ksp_rtol: [2]}}", "ensemble.ksp_rtol: expected a list of tolerances"),
-    ("ensemble: {{members: 3, spread: 1}}", "ensemble.spread: unknown key"),
-]
-
-
-@pytest.mark.parametrize("text,expected", BAD_ENSEMBLES)
-def test_bad_ensemble_is_one_line(tmp_path, capsys, text, expected):
-    path = _write(tmp_path, f"cases: [{DAM}]\n" + text.format() + "\n")
-    assert study.main([path, "--dry-run"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and expected in err
 
 
 def test_ensemble_dry_run_gives_each_member_its_perturbation(tmp_path, capsys):
