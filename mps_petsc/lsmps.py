@@ -150,6 +150,12 @@ def _check_reach(ref, radius: float) -> None:
                         f"reaches r_e = {ref.re / ref.l0:.3g} l0; set radius_ratio >= {radius / ref.l0:.3g}")
 
 
+def mps_laplacian_row(pairs: Pairs, ref) -> np.ndarray:
+    """The original MPS Laplacian row 2d/(λ n0) w_ij (eqs. 2.22–2.23), d = 2: the fit's
+    fallback. Written here, not taken from mps_petsc.operators, which imports this module."""
+    return 2.0 * 2 / (ref.lam * ref.n0) * pairs.w
+
+
 def fit_for(pairs: Pairs, ref, radius: float | None = None) -> LeastSquares:
     """The fit of ``pairs`` (radius default 3.1 l0), with the original MPS Laplacian row
     2d/(λ n0) w_ij (eqs. 2.22–2.23, constants of ``ref``) as the Laplacian's fallback.
@@ -160,7 +166,7 @@ def fit_for(pairs: Pairs, ref, radius: float | None = None) -> LeastSquares:
     cached = getattr(pairs, "_lsmps_fit", None)
     if cached is not None and cached[0] is pairs.dx and cached[1] == (ref, radius):
         return cached[2]
-    fit = LeastSquares(pairs, ref.l0, radius, fallback_laplacian=2.0 * 2 / (ref.lam * ref.n0) * pairs.w)
+    fit = LeastSquares(pairs, ref.l0, radius, fallback_laplacian=mps_laplacian_row(pairs, ref))
     pairs._lsmps_fit = (pairs.dx, (ref, radius), fit)
     return fit
 
@@ -205,7 +211,7 @@ def positive_rows(pairs: Pairs, lap: np.ndarray, ref, eta: float) -> np.ndarray:
     (positive w), the same fallback the fit takes where M_i is ill-conditioned. Only the
     diagonal's sign and size are bounded here (no source is cited for η: it is this
     module's choice, from the measured ratios above)."""
-    mps_row = 2.0 * 2 / (ref.lam * ref.n0) * pairs.w
+    mps_row = mps_laplacian_row(pairs, ref)
     low = pairs.sum_i(lap) < eta * pairs.sum_i(mps_row)
     return np.where(low[pairs.i], mps_row, lap)
 
