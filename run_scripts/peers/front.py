@@ -9,8 +9,8 @@ width a gives exactly a, as mps_petsc's ``front_position`` diagnostic does.
 
 VOF (interFoam): along the first cell row above the floor, the furthest x where the
 water fraction passes ``level``, interpolated linearly between cell centres (the rule of
-the grid-solver reference in /work/shared/reference/README.md). The α = 0.5 level is the
-particle edge's counterpart.
+the grid-solver reference in /work/shared/reference/README.md), and the wall's face once
+the last cell is wet. The α = 0.5 level is the particle edge's counterpart.
 
 Errors: Z = x/a and T = t·sqrt(2g/a);
 - against a reference front (T_r, Z_r): RMS of Z(T_r) − Z_r over T_r in [0.3, 3]
@@ -50,8 +50,8 @@ def vof_front(xc, alpha, level):
     if wet.size == 0:
         return math.nan
     i = int(wet[-1])
-    if i + 1 >= xc.size:
-        return float(xc[i])
+    if i + 1 >= xc.size:  # wet up to the far wall: the front is the wall's face
+        return float(xc[i] + 0.5 * (xc[i] - xc[i - 1])) if i > 0 else float(xc[i])
     a0, a1 = alpha[i], alpha[i + 1]
     f = (a0 - level) / (a0 - a1) if a0 != a1 else 0.0
     return float(xc[i] + f * (xc[i + 1] - xc[i]))
