@@ -54,10 +54,13 @@ set ``particles.radius_ratio`` to 3.1 or more for ``lsmps``).
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
+from . import lsmps_kernels as kern
 from .errors import CaseError
-from .lsmps_kernels import FIRST_ORDER, FULL, NO_FIT, apply_rows, lsmps_fit
+from .lsmps_kernels import FIRST_ORDER, FULL, NO_FIT, apply_rows
 from .neighbours import Pairs
 
 RADIUS_RATIO = 3.1  # r_ls / l0, Tamai & Koshizuka's choice for a second-order basis in 2D
@@ -78,65 +81,146 @@ def csr_offsets(i: np.ndarray, n_own: int) -> np.ndarray:
 
 
 class LeastSquares:
-    """The LSMPS fit of every owned particle of ``pairs``, as per-pair coefficient rows.
+    """The LSMPS fit of every owned particle of ``pairs``.
 
     ``coef`` (m, 5): c_ij of ∂x, ∂y, ∂xx, ∂xy, ∂yy (formula in the module docstring;
     pairs at r ≥ ``radius`` get 0); ``status`` (n_own,) FULL / FIRST_ORDER / NO_FIT;
     ``rcond`` the 1-norm reciprocal condition number of each M_i; ``count`` the
     neighbours within ``radius``; ``fallbacks`` the number of particles not FULL.
-    ``fallback_laplacian`` (m,) or None: the Laplacian row used where the 5-term fit
-    is not (None: those rows are 0).
+    ``fallback_laplacian`` (m,), a number k (the row k w_ij) or None: the Laplacian
+    row used where the 5-term fit is not (None: those rows are 0).
+
+    What is kept is per particle, M_i⁻¹ (module lsmps_kernels): ``coef`` and
+    ``laplacian`` are computed when asked (a new array each time), and the operators
+    recompute each pair's coefficient from the pair list's geometry as they go, the
+    same numbers bit for bit. Why: 200 bytes a particle instead of 48 a pair, and the
+    fit lives through the PPE solve, while the pairs' geometry is dropped
+    (mps_petsc.timestep), and serves the pressure gradient after it (fit_for).
+    The fit holds its pair list weakly: the pair list holds the fit (fit_for's
+    cache), and a cycle between them would keep both, and every array of the pair
+    list, until Python's cycle collector runs (measured before: +0.5 GB a step at
+    1e5 particles, 1 rank, over the first six steps).
     """
 
     def __init__(self, pairs: Pairs, l0: float, radius: float | None = None,
-                 fallback_laplacian: np.ndarray | None = None, rcond_min: float = RCOND_MIN,
+                 fallback_laplacian: np.ndarray | float | None = None, rcond_min: float = RCOND_MIN,
                  min_neighbours: int = MIN_NEIGHBOURS):
-        self.pairs = pairs
+        self._pairs = weakref.ref(pairs)
+        self.n_own = pairs.n_own
         self.l0 = float(l0)
         self.radius = RADIUS_RATIO * self.l0 if radius is None else float(radius)
         self.rcond_min, self.min_neighbours = float(rcond_min), int(min_neighbours)
-        indptr = csr_offsets(pairs.i, pairs.n_own)
-        self.coef, self.status, self.rcond, self.count = lsmps_fit(
-            indptr, np.ascontiguousarray(pairs.dx, dtype=np.float64),
-            np.ascontiguousarray(pairs.r, dtype=np.float64), self.radius, self.l0, self.rcond_min,
-            self.min_neighbours)
-        full = self.status == FULL
-        lap = self.coef[:, 2] + self.coef[:, 4]
-        if fallback_laplacian is not None and not full.all():
-            lap = np.where(full[pairs.i], lap, fallback_laplacian)
-        self.laplacian = lap
+        self.fallback_laplacian = fallback_laplacian
+        self.indptr = csr_offsets(pairs.i, pairs.n_own)
+        dx, r = self._geometry(pairs)
+        self.inverse, self.status, self.rcond, self.count, self._first, self.geometry = kern.lsmps_moments(
+            self.indptr, dx, r, self.radius, self.l0, self.rcond_min, self.min_neighbours)
+        self.order = kern.fit_order(self.status)
+        self._fitted = (weakref.ref(pairs.i), weakref.ref(dx), weakref.ref(r))  # the arrays fitted
+
+    @staticmethod
+    def _geometry(pairs: Pairs):
+        return (np.ascontiguousarray(pairs.dx, dtype=np.float64), np.ascontiguousarray(pairs.r, dtype=np.float64))
+
+    @property
+    def pairs(self) -> Pairs:
+        p = self._pairs()
+        if p is None:
+            raise RuntimeError("the pair list of this least-squares fit is gone")
+        return p
 
     @property
     def fallbacks(self) -> int:
         """Particles whose fit is not the 5-term one (FIRST_ORDER or NO_FIT)."""
         return int(np.count_nonzero(self.status != FULL))
 
-    def apply(self, coef: np.ndarray, phi: np.ndarray, select=None) -> np.ndarray:
-        """Σ_j c_ij (φ_j − φ_i) per owned i for one coefficient column (m,) or several
-        (m, k); only pairs where ``select`` holds if given (one compiled pass)."""
+    @property
+    def coef(self) -> np.ndarray:
+        """(m, 5) rows c_ij of ∂x, ∂y, ∂xx, ∂xy, ∂yy (a new array: tests and scripts)."""
+        dx, r = self._geometry(self.pairs)
+        return kern.lsmps_rows(self.indptr, dx, r, self.radius, self.l0, self.inverse, self.order,
+                               np.arange(5, dtype=np.int64))
+
+    @property
+    def laplacian(self) -> np.ndarray:
+        """(m,) the Laplacian row c_xx + c_yy, the fallback row where the fit is not
+        the 5-term one (a new array each time)."""
         p = self.pairs
-        sel = np.zeros(0, np.bool_) if select is None else np.ascontiguousarray(select, dtype=np.bool_)
-        phi = np.ascontiguousarray(phi, dtype=np.float64)
-        out = apply_rows(p.i, p.j, coef if coef.ndim == 2 else coef[:, None], phi, sel, p.n_own)
+        dx, r = self._geometry(p)
+        fb, k = self.fallback_laplacian, 0.0
+        given, scaled = np.zeros(0), np.zeros(0)
+        if isinstance(fb, np.ndarray):
+            given = np.ascontiguousarray(fb, dtype=np.float64)
+        elif fb is not None:
+            scaled, k = np.ascontiguousarray(p.w, dtype=np.float64), float(fb)
+        return kern.lsmps_laplacian(self.indptr, dx, r, self.radius, self.l0, self.inverse, self.order,
+                                    given, scaled, k)
+
+    def apply(self, coef: np.ndarray, phi: np.ndarray, select=None) -> np.ndarray:
+        """Σ_j c_ij (φ_j − φ_i) per owned i for given coefficient rows, one column (m,)
+        or several (m, k); only pairs where ``select`` holds if given (one compiled pass)."""
+        p = self.pairs
+        out = apply_rows(p.i, p.j, coef if coef.ndim == 2 else coef[:, None], _contiguous(phi), _select(select),
+                         p.n_own)
         return out if coef.ndim == 2 else out[:, 0]
+
+    def _apply_fit(self, cols, phi: np.ndarray, select=None) -> np.ndarray:
+        """(n_own, nf, len(cols)): derivatives ``cols`` of each column of ``phi``
+        (n_local, nf), the fit's coefficients recomputed pair by pair (one pass)."""
+        p = self.pairs
+        dx, r = self._geometry(p)
+        return kern.lsmps_apply(self.indptr, p.j, dx, r, self.radius, self.l0, self.inverse, self.order,
+                                np.asarray(cols, dtype=np.int64), phi, _select(select))
 
     def gradient(self, phi: np.ndarray, select=None) -> np.ndarray:
         """(∂x φ, ∂y φ) per owned i, (n_own, 2)."""
-        return self.apply(self.coef[:, :2], phi, select)
+        return self._apply_fit((0, 1), _contiguous(phi)[:, None], select)[:, 0, :]
+
+    def gradients(self, phi: np.ndarray) -> np.ndarray:
+        """(∂x, ∂y) of every column of ``phi`` (n_local, nf): (n_own, nf, 2), one pass
+        (shifting: ∇u_x and ∇u_y)."""
+        return self._apply_fit((0, 1), np.ascontiguousarray(phi, dtype=np.float64))
 
     def derivatives(self, phi: np.ndarray) -> np.ndarray:
         """All five fitted derivatives (∂x, ∂y, ∂xx, ∂xy, ∂yy), (n_own, 5); the
         second derivatives are 0 where the fit fell back."""
-        return self.apply(self.coef, phi)
+        return self._apply_fit(range(5), _contiguous(phi)[:, None])[:, 0, :]
 
     def divergence(self, u: np.ndarray) -> np.ndarray:
         """∇·u_i = Σ_j c^x_ij (u_x,j − u_x,i) + c^y_ij (u_y,j − u_y,i)."""
-        return (self.apply(self.coef[:, 0], np.ascontiguousarray(u[:, 0]))
-                + self.apply(self.coef[:, 1], np.ascontiguousarray(u[:, 1])))
+        d = self._apply_fit((0, 1), np.ascontiguousarray(u[:, :2], dtype=np.float64))
+        return d[:, 0, 0] + d[:, 1, 1]
+
+    def first_order_gradient(self, phi: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """The first-order fit's gradient (the rows of :func:`first_order_rows`, the
+        same numbers) at the owned particles where ``rows`` holds, 0 elsewhere."""
+        p = self.pairs
+        dx, r = self._geometry(p)
+        return kern.first_order_apply(self.indptr, p.j, dx, r, self.radius, self.l0, self._first,
+                                      np.ascontiguousarray(rows, dtype=np.bool_), _contiguous(phi))
 
     def apply_laplacian(self, phi: np.ndarray) -> np.ndarray:
         """∇²φ_i = Σ_j c^∇²_ij (φ_j − φ_i) with the fallback rows."""
         return self.apply(self.laplacian, phi)
+
+    def fits(self, pairs: Pairs) -> bool:
+        """Whether this is still the fit of ``pairs``: the same pair list, whose
+        geometry is the one fitted (dropped and restored at the same positions, as
+        mps_petsc.timestep does around the solve, gives the same numbers)."""
+        if self._pairs() is not pairs or pairs.dx is None or self._fitted[0]() is not pairs.i:
+            return False
+        if self._fitted[1]() is pairs.dx and self._fitted[2]() is pairs.r:
+            return True  # the very arrays fitted
+        dx, r = self._geometry(pairs)
+        return len(r) == self.indptr[-1] and kern.geometry_print(dx, r) == self.geometry
+
+
+def _contiguous(phi) -> np.ndarray:
+    return np.ascontiguousarray(phi, dtype=np.float64)
+
+
+def _select(select) -> np.ndarray:
+    return np.zeros(0, np.bool_) if select is None else np.ascontiguousarray(select, dtype=np.bool_)
 
 
 # --------------------------------------------------------------------------------------
@@ -150,24 +234,30 @@ def _check_reach(ref, radius: float) -> None:
                         f"reaches r_e = {ref.re / ref.l0:.3g} l0; set radius_ratio >= {radius / ref.l0:.3g}")
 
 
+def mps_laplacian_scale(ref) -> float:
+    """2d/(λ n0), d = 2: the original MPS Laplacian row is this times w_ij (eqs. 2.22–2.23)."""
+    return 2.0 * 2 / (ref.lam * ref.n0)
+
+
 def mps_laplacian_row(pairs: Pairs, ref) -> np.ndarray:
     """The original MPS Laplacian row 2d/(λ n0) w_ij (eqs. 2.22–2.23), d = 2: the fit's
     fallback. Written here, not taken from mps_petsc.operators, which imports this module."""
-    return 2.0 * 2 / (ref.lam * ref.n0) * pairs.w
+    return mps_laplacian_scale(ref) * pairs.w
 
 
 def fit_for(pairs: Pairs, ref, radius: float | None = None) -> LeastSquares:
     """The fit of ``pairs`` (radius default 3.1 l0), with the original MPS Laplacian row
     2d/(λ n0) w_ij (eqs. 2.22–2.23, constants of ``ref``) as the Laplacian's fallback.
-    Built once per pair list and reused while its geometry arrays are the same objects.
+    Built once per pair list and reused while its geometry is the one fitted
+    (:meth:`LeastSquares.fits`: through a drop and restore of the geometry too).
     Raises CaseError if the pair list (r_e of ``ref``) does not reach the radius."""
     radius = RADIUS_RATIO * ref.l0 if radius is None else radius
     _check_reach(ref, radius)
     cached = getattr(pairs, "_lsmps_fit", None)
-    if cached is not None and cached[0] is pairs.dx and cached[1] == (ref, radius):
-        return cached[2]
-    fit = LeastSquares(pairs, ref.l0, radius, fallback_laplacian=mps_laplacian_row(pairs, ref))
-    pairs._lsmps_fit = (pairs.dx, (ref, radius), fit)
+    if cached is not None and cached[0] == (ref, radius) and cached[1].fits(pairs):
+        return cached[1]
+    fit = LeastSquares(pairs, ref.l0, radius, fallback_laplacian=mps_laplacian_scale(ref))
+    pairs._lsmps_fit = ((ref, radius), fit)
     return fit
 
 
@@ -211,9 +301,8 @@ def positive_rows(pairs: Pairs, lap: np.ndarray, ref, eta: float) -> np.ndarray:
     (positive w), the same fallback the fit takes where M_i is ill-conditioned. Only the
     diagonal's sign and size are bounded here (no source is cited for η: it is this
     module's choice, from the measured ratios above)."""
-    mps_row = mps_laplacian_row(pairs, ref)
-    low = pairs.sum_i(lap) < eta * pairs.sum_i(mps_row)
-    return np.where(low[pairs.i], mps_row, lap)
+    return kern.positive_rows(csr_offsets(pairs.i, pairs.n_own), np.ascontiguousarray(lap, dtype=np.float64),
+                              np.ascontiguousarray(pairs.w, dtype=np.float64), mps_laplacian_scale(ref), float(eta))
 
 
 def gradient(pairs: Pairs, phi, phi_min, ref, select=None) -> np.ndarray:

@@ -1,17 +1,36 @@
-"""Compiled per-particle moment matrices of the least-squares operators (numba).
+"""Compiled passes of the least-squares operators (numba).
 
 The kernels of :mod:`mps_petsc.lsmps`, kept beside :mod:`mps_petsc.kernels` (the
 project's other numba module) so that the least-squares scheme is one brick of its
-own. One pass over the pair list grouped by i (CSR offsets ``indptr``): for each
-particle the 5 × 5 moment matrix M_i is accumulated, inverted by Cholesky, its
-reciprocal condition number (1-norm) measured, and the per-pair coefficient rows
-c_ij = w_ij M_i⁻¹ p(s_ij) written, scaled to derivatives (formulas in
-:mod:`mps_petsc.lsmps`). Nothing of the pair list's length is allocated besides
-the (m, 5) output.
+own. All work on a pair list grouped by i (CSR offsets ``indptr``).
+
+The fit is kept per particle, not per pair: :func:`lsmps_moments` accumulates each
+5 × 5 moment matrix M_i, inverts it by Cholesky, measures its reciprocal condition
+number (1-norm) and keeps M_i⁻¹ (n × 25 numbers) and the inverse of its 2 × 2 block
+by the determinant (the first-order rows, 3 numbers). The coefficient of a pair,
+c_ij = σ_k w_ij (M_i⁻¹ p(s_ij))_k (formulas in :mod:`mps_petsc.lsmps`), is then
+recomputed where it is used (:func:`_pair_coef`, ten to twenty-five multiply-adds),
+by the same operations in the same order as when the rows were stored, so the
+results are the same bit for bit. Why: the stored rows were an (m, 5) array, 40 bytes
+a pair (about 1.1 kB a particle at 27 pairs), written once and read by each operator;
+the per-particle inverse is 200 bytes a particle and lets the fit outlive the pair
+list's geometry while the PPE is solved (mps_petsc.timestep drops dx, r, w then).
+Measured, dam break at 1e5 particles, 1 rank: the fit 0.20 s a call, three calls a
+step, against 0.07 s for the moments alone.
+
+The wall rows of :mod:`mps_petsc.lsmps_walls` (the fluid side of each wall particle,
+the extrapolated rows with the normal-velocity term) and the PPE rows' sum bound
+(:func:`mps_petsc.lsmps.positive_rows`) are single passes here too: their numpy
+forms made a dozen temporaries of the pair list's length, (m, 2) gathers among them
+(0.75 s a step at 1e5 particles, measured).
+
+Every sum runs over the pairs of a row in order, as the numpy forms' compiled
+reductions (mps_petsc.kernels.sum_rows) did, and pairs whose term is a zero are
+skipped, which leaves a sum started at +0 unchanged: the results are those of the
+numpy forms bit for bit (checked in tests/test_lsmps.py).
 
 ``cache=True`` as in :mod:`mps_petsc.kernels`.
 """
-
 from __future__ import annotations
 
 import numpy as np
@@ -69,37 +88,76 @@ def _norm1(m, n):
 
 
 @njit(cache=True)
-def lsmps_fit(indptr, dx, r, radius, rs, rcond_min, min_count):
-    """Least-squares coefficient rows for every particle of a pair list grouped by i.
+def _weight_basis(dx0, dx1, r, radius, rs, p):
+    """w = (1 − r/radius)² and p = (s_x, s_y, s_x², s_x s_y, s_y²) of one pair, s = dx/rs."""
+    q = 1.0 - r / radius
+    w = q * q
+    sx, sy = dx0 / rs, dx1 / rs
+    p[0], p[1], p[2], p[3], p[4] = sx, sy, sx * sx, sx * sy, sy * sy
+    return w
+
+
+@njit(cache=True)
+def _pair_coef(inv, order, scale, w, p, u):
+    """c_u = σ_u w (M⁻¹ p)_u of one pair (``inv`` the particle's M⁻¹, ``order`` 5 or 2;
+    0 for u ≥ order): the operations of the stored rows, in their order."""
+    if u >= order:
+        return 0.0
+    v = 0.0
+    for k in range(order):
+        v += inv[u, k] * p[k]
+    return scale[u] * w * v
+
+
+@njit(cache=True)
+def _scale(rs):
+    return np.array([1.0 / rs, 1.0 / rs, 2.0 / (rs * rs), 1.0 / (rs * rs), 2.0 / (rs * rs)])
+
+
+@njit(cache=True)
+def fit_order(status):
+    """5, 2 or 0 terms of each particle's fit (FULL, FIRST_ORDER, NO_FIT)."""
+    out = np.empty(status.shape[0], np.int64)
+    for a in range(status.shape[0]):
+        out[a] = 5 if status[a] == FULL else (2 if status[a] == FIRST_ORDER else 0)
+    return out
+
+
+@njit(cache=True)
+def lsmps_moments(indptr, dx, r, radius, rs, rcond_min, min_count):
+    """The fit of every particle of a pair list grouped by i, kept per particle.
 
     indptr (n + 1,): pairs of particle a are indptr[a]:indptr[a+1]; dx (m, 2) = x_j − x_i;
     r (m,) = |dx|. Only pairs with r < ``radius`` take part (weight (1 − r/radius)²).
-    Returns (coef (m, 5), status (n,) int8, rcond (n,), count (n,)): coef[s] =
-    (c_x, c_y, c_xx, c_xy, c_yy) of pair s, so that ∂f_a ≈ Σ_s coef[s] (f_j − f_a);
-    status FULL (5-term fit), FIRST_ORDER (2-term fit, second derivatives 0) or NO_FIT
-    (every coefficient 0); rcond the 1-norm reciprocal condition number of the 5 × 5
-    M (0 where it is singular); count the neighbours within ``radius``.
+    Returns (inv (n, 5, 5), status (n,) int8, rcond (n,), count (n,), first (n, 3),
+    print): inv M⁻¹ of the chosen fit (the 5 × 5 one for FULL, the 2 × 2 block's in
+    inv[:2, :2] for FIRST_ORDER, 0 elsewhere and for NO_FIT); status FULL (5-term
+    fit), FIRST_ORDER (2-term fit, second derivatives 0) or NO_FIT (every coefficient
+    0); rcond the 1-norm reciprocal condition number of the 5 × 5 M (0 where it is
+    singular); count the neighbours within ``radius``; first the first-order rows'
+    inverse of the 2 × 2 block by its determinant, (myy, −mxy, mxx)/det (0 where
+    det ≤ 1e-12 mxx myy), whatever the status (lsmps.first_order_rows); print the
+    pairs' :func:`geometry_print` (all of them: indptr[-1] = m).
     """
     n = indptr.shape[0] - 1
-    m = dx.shape[0]
-    coef = np.zeros((m, 5))
+    invs = np.zeros((n, 5, 5))
     status = np.empty(n, np.int8)
     rcond = np.zeros(n)
     count = np.zeros(n, np.int64)
+    first = np.zeros((n, 3))
     mom = np.zeros((5, 5))
     inv = np.zeros((5, 5))
     p = np.zeros(5)
-    scale = np.array([1.0 / rs, 1.0 / rs, 2.0 / (rs * rs), 1.0 / (rs * rs), 2.0 / (rs * rs)])
+    t, c = 0.0, 1.0  # geometry_print, in the same pass
     for a in range(n):
         mom[:, :] = 0.0
         nb = 0
         for s in range(indptr[a], indptr[a + 1]):
+            t += c * (r[s] + 3.0 * dx[s, 0] + 7.0 * dx[s, 1])
+            c = c + 1.0 if c < 61.0 else 1.0
             if r[s] < radius:
                 nb += 1
-                q = 1.0 - r[s] / radius
-                w = q * q
-                sx, sy = dx[s, 0] / rs, dx[s, 1] / rs
-                p[0], p[1], p[2], p[3], p[4] = sx, sy, sx * sx, sx * sy, sy * sy
+                w = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs, p)
                 for u in range(5):
                     for v in range(u, 5):
                         mom[u, v] += w * p[u] * p[v]
@@ -107,6 +165,11 @@ def lsmps_fit(indptr, dx, r, radius, rs, rcond_min, min_count):
             for v in range(u):
                 mom[u, v] = mom[v, u]
         count[a] = nb
+        mxx, mxy, myy = mom[0, 0], mom[0, 1], mom[1, 1]
+        det = mxx * myy - mxy * mxy
+        if det > 1e-12 * max(mxx * myy, 1e-300):
+            d = 1.0 / det
+            first[a, 0], first[a, 1], first[a, 2] = myy * d, -mxy * d, mxx * d
         order = 0
         if nb >= min_count and _cholesky_inverse(mom, 5, inv):
             rc = 1.0 / (_norm1(mom, 5) * _norm1(inv, 5))
@@ -117,20 +180,209 @@ def lsmps_fit(indptr, dx, r, radius, rs, rcond_min, min_count):
             if 1.0 / (_norm1(mom, 2) * _norm1(inv, 2)) >= rcond_min:
                 order = 2
         status[a] = FULL if order == 5 else (FIRST_ORDER if order == 2 else NO_FIT)
-        if order == 0:
+        for u in range(order):
+            for v in range(order):
+                invs[a, u, v] = inv[u, v]
+    return invs, status, rcond, count, first, t
+
+
+@njit(cache=True)
+def lsmps_rows(indptr, dx, r, radius, rs, invs, order, cols):
+    """The stored form of the fit: coef (m, len(cols)), column c the coefficients of
+    derivative cols[c] (0 ∂x, 1 ∂y, 2 ∂xx, 3 ∂xy, 4 ∂yy) of every pair, so that
+    ∂f_a ≈ Σ_s coef[s] (f_j − f_a); pairs at r ≥ ``radius`` get 0."""
+    n = indptr.shape[0] - 1
+    coef = np.zeros((dx.shape[0], cols.shape[0]))
+    scale = _scale(rs)
+    p = np.zeros(5)
+    for a in range(n):
+        if order[a] == 0:
             continue
+        for s in range(indptr[a], indptr[a + 1]):
+            if r[s] < radius:
+                w = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs, p)
+                for c in range(cols.shape[0]):
+                    coef[s, c] = _pair_coef(invs[a], order[a], scale, w, p, cols[c])
+    return coef
+
+
+@njit(cache=True)
+def lsmps_laplacian(indptr, dx, r, radius, rs, invs, order, fallback, fallback_w, fallback_scale):
+    """The Laplacian row of every pair, c_xx + c_yy where the 5-term fit holds; where it
+    does not, ``fallback[s]`` (an (m,) array) or, with ``fallback`` empty,
+    fallback_scale · fallback_w[s] (the MPS row k w_ij), or 0 with both empty."""
+    n = indptr.shape[0] - 1
+    lap = np.zeros(dx.shape[0])
+    scale = _scale(rs)
+    p = np.zeros(5)
+    given, scaled = fallback.shape[0] > 0, fallback_w.shape[0] > 0
+    for a in range(n):
+        if order[a] != 5:
+            if given:
+                for s in range(indptr[a], indptr[a + 1]):
+                    lap[s] = fallback[s]
+            elif scaled:
+                for s in range(indptr[a], indptr[a + 1]):
+                    lap[s] = fallback_scale * fallback_w[s]
+            continue
+        for s in range(indptr[a], indptr[a + 1]):
+            if r[s] < radius:
+                w = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs, p)
+                lap[s] = _pair_coef(invs[a], 5, scale, w, p, 2) + _pair_coef(invs[a], 5, scale, w, p, 4)
+    return lap
+
+
+@njit(cache=True)
+def lsmps_apply(indptr, j, dx, r, radius, rs, invs, order, cols, phi, select):
+    """out[a, f, c] = Σ_s c_cols[c](s) (φ[j_s, f] − φ[a, f]) for every owned a, field
+    column f of ``phi`` (n_local, nf) and derivative cols[c]; only the pairs where
+    ``select`` holds (empty: every pair). The coefficients as :func:`lsmps_rows`
+    would store them, one pass, nothing of the pair list's length allocated."""
+    n = indptr.shape[0] - 1
+    nf, nc = phi.shape[1], cols.shape[0]
+    out = np.zeros((n, nf, nc))
+    every = select.shape[0] == 0
+    scale = _scale(rs)
+    p = np.zeros(5)
+    cs = np.zeros(nc)
+    for a in range(n):
+        if order[a] == 0:
+            continue
+        for s in range(indptr[a], indptr[a + 1]):
+            if r[s] < radius and (every or select[s]):
+                w = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs, p)
+                for c in range(nc):
+                    cs[c] = _pair_coef(invs[a], order[a], scale, w, p, cols[c])
+                for f in range(nf):
+                    d = phi[j[s], f] - phi[a, f]
+                    for c in range(nc):
+                        out[a, f, c] += cs[c] * d
+    return out
+
+
+@njit(cache=True)
+def first_order_apply(indptr, j, dx, r, radius, rs, first, rows, phi):
+    """The first-order fit's gradient Σ_s c_s (φ_j − φ_a), c_s = (1/rs) w (a s_x + b s_y,
+    b s_x + c s_y) with (a, b, c) = ``first[a]`` (lsmps.first_order_rows), for the
+    owned particles where ``rows`` holds (0 elsewhere); (n, 2)."""
+    n = indptr.shape[0] - 1
+    out = np.zeros((n, 2))
+    for a in range(n):
+        if not rows[a]:
+            continue
+        fa, fb, fc = first[a, 0], first[a, 1], first[a, 2]
         for s in range(indptr[a], indptr[a + 1]):
             if r[s] < radius:
                 q = 1.0 - r[s] / radius
                 w = q * q
                 sx, sy = dx[s, 0] / rs, dx[s, 1] / rs
-                p[0], p[1], p[2], p[3], p[4] = sx, sy, sx * sx, sx * sy, sy * sy
-                for u in range(order):
-                    v = 0.0
-                    for k in range(order):
-                        v += inv[u, k] * p[k]
-                    coef[s, u] = scale[u] * w * v
-    return coef, status, rcond, count
+                d = phi[j[s]] - phi[a]
+                out[a, 0] += w * (fa * sx + fb * sy) / rs * d
+                out[a, 1] += w * (fb * sx + fc * sy) / rs * d
+    return out
+
+
+@njit(cache=True)
+def geometry_print(dx, r):
+    """A checksum of a pair list's geometry, Σ_s (s mod 61 + 1)(r_s + 3 dx_s,x + 7 dx_s,y)
+    summed in pair order: the same numbers give the same value bit for bit; a moved or
+    reordered pair changes it (lsmps.LeastSquares.fits)."""
+    t = 0.0
+    c = 1.0
+    for s in range(r.shape[0]):
+        t += c * (r[s] + 3.0 * dx[s, 0] + 7.0 * dx[s, 1])
+        c = c + 1.0 if c < 61.0 else 1.0
+    return t
+
+
+@njit(cache=True)
+def positive_rows(indptr, lap, w, k, eta):
+    """lap with every row whose sum is below η Σ_j k w_ij replaced by k w_ij (lsmps.positive_rows)."""
+    n = indptr.shape[0] - 1
+    out = lap.copy()
+    for a in range(n):
+        sl, sm = 0.0, 0.0
+        for s in range(indptr[a], indptr[a + 1]):
+            sl += lap[s]
+            sm += k * w[s]
+        if sl < eta * sm:
+            for s in range(indptr[a], indptr[a + 1]):
+                out[s] = k * w[s]
+    return out
+
+
+@njit(cache=True)
+def fluid_side(indptr, j, dx, w, fluid, solid, velocity):
+    """Per owned row a: sw = Σ_{j fluid} w, m = Σ_{j fluid} w dx (unnormalised) and
+    Σ_{j fluid} w u_j, for the rows where ``solid`` holds (0 elsewhere)
+    (lsmps_walls.fluid_side)."""
+    n = indptr.shape[0] - 1
+    sw = np.zeros(n)
+    m = np.zeros((n, 2))
+    wu = np.zeros((n, 2))
+    for a in range(n):
+        if not solid[a]:
+            continue
+        for s in range(indptr[a], indptr[a + 1]):
+            b = j[s]
+            if fluid[b]:
+                ws = w[s]
+                sw[a] += ws
+                m[a, 0] += ws * dx[s, 0]
+                m[a, 1] += ws * dx[s, 1]
+                wu[a, 0] += ws * velocity[b, 0]
+                wu[a, 1] += ws * velocity[b, 1]
+    return sw, m, wu
+
+
+@njit(cache=True)
+def extrapolated_rows(indptr, j, dx, w, coef, source, fluid, solid, dirichlet, g0, g1, density, scale,
+                      dummies, term, m, velocity, dt, approach):
+    """The wall rows of lsmps_walls.extrapolated_rows in one pass (formulas there):
+    returns (coef, source, rows), new arrays. ``term``: the normal-velocity term on
+    (m (n, 2) the unit normals, ``approach``: only v_j < 0 kept)."""
+    n = indptr.shape[0] - 1
+    out = coef.copy()
+    src = source.copy()
+    rows = np.zeros(n, np.bool_)
+    for a in range(n):
+        if not solid[a] or dirichlet[a]:
+            continue
+        sw = 0.0
+        for s in range(indptr[a], indptr[a + 1]):
+            if fluid[j[s]]:
+                sw += w[s]
+        if sw > 0.0:
+            rows[a] = True
+            acc = 0.0
+            nv = 0.0
+            for s in range(indptr[a], indptr[a + 1]):
+                b = j[s]
+                if fluid[b]:
+                    om = w[s] / sw
+                    out[s] = scale * om
+                    acc += om * (dx[s, 0] * g0 + dx[s, 1] * g1)
+                    if term:
+                        v = (((velocity[b, 0] - velocity[a, 0]) - dt * g0) * m[a, 0]
+                             + ((velocity[b, 1] - velocity[a, 1]) - dt * g1) * m[a, 1])
+                        if approach:
+                            v = min(v, 0.0)
+                        nv += om * v * (m[a, 0] * dx[s, 0] + m[a, 1] * dx[s, 1])
+                else:
+                    out[s] = 0.0
+            rhs = scale * density * acc
+            if term:
+                rhs = rhs + scale * (density / dt * nv)
+            src[a] = rhs
+        elif dummies:  # no fluid neighbour: the mean of its PPE neighbours, P_w = Σ w P / Σ w
+            sa = 0.0
+            for s in range(indptr[a], indptr[a + 1]):
+                sa += w[s]
+            d = sa if sa > 0.0 else 1.0
+            for s in range(indptr[a], indptr[a + 1]):
+                out[s] = scale * w[s] / d
+            src[a] = 0.0
+    return out, src, rows
 
 
 @njit(cache=True)

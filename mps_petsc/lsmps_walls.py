@@ -94,6 +94,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import lsmps
+from . import lsmps_kernels as kern
 from .neighbours import Pairs
 from .particles import BODY, DUMMY, FLUID, WALL
 
@@ -119,16 +120,16 @@ def fluid_side(pairs: Pairs, kind: np.ndarray, velocity: np.ndarray, dummies: bo
     """m_i ∝ Σ_{j fluid} w_ij (x_j − x_i) and ū*_i = Σ_{j fluid} w_ij u*_j / Σ w_ij of
     the owned wall and body particles of ``pairs`` (the PPE pairs at r*; dummies too
     with ``dummies``)."""
-    n_own, i, j = pairs.n_own, pairs.i, pairs.j
+    n_own = pairs.n_own
     solid = solid_rows(kind[:n_own], dummies)
-    w = np.where((kind[j] == FLUID) & solid[i], pairs.w, 0.0)
-    sw = pairs.sum_i(w)
-    m = np.stack([pairs.sum_i(w * pairs.dx[:, 0]), pairs.sum_i(w * pairs.dx[:, 1])], axis=1)
+    # Σ w, Σ w dx, Σ w u* over the fluid neighbours of the solid rows: one compiled pass
+    # (lsmps_kernels; the numpy form gathered (m, 2) arrays per pair)
+    sw, m, wu = kern.fluid_side(lsmps.csr_offsets(pairs.i, n_own), pairs.j, _f64(pairs.dx), _f64(pairs.w),
+                                kind == FLUID, solid, _f64(velocity))
     norm = np.hypot(m[:, 0], m[:, 1])
     rows = solid & (sw > 0) & (norm > 0)
     m = np.where(rows[:, None], m / np.where(rows, norm, 1.0)[:, None], 0.0)
-    u_bar = np.stack([pairs.sum_i(w * velocity[j, 0]), pairs.sum_i(w * velocity[j, 1])], axis=1)
-    u_bar = np.where(rows[:, None], u_bar / np.where(rows, sw, 1.0)[:, None], 0.0)
+    u_bar = np.where(rows[:, None], wu / np.where(rows, sw, 1.0)[:, None], 0.0)
     return FluidSide(rows, m, u_bar)
 
 
@@ -180,24 +181,24 @@ def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: 
     diagonally dominant row that keeps the system well posed; the least-squares row
     of such a particle, fitted over three or more wall layers alone, made GMRES
     diverge in the first step, measured)."""
-    n_own, i, j = pairs.n_own, pairs.i, pairs.j
+    n_own = pairs.n_own
     solid = solid_rows(kind[:n_own], dummies)
-    w = np.where((kind[j] == FLUID) & solid[i], pairs.w, 0.0)
-    sw = pairs.sum_i(w)
-    rows = solid & (sw > 0) & ~dirichlet[:n_own]
-    omega = w / np.where(sw > 0, sw, 1.0)[i]
-    coef = np.where(rows[i], scale * omega, coef)
     g = np.asarray(gravity, dtype=np.float64)
-    rhs = scale * density * pairs.sum_i(omega * (pairs.dx @ g))
-    if normal_velocity != "none":
-        rhs = rhs + scale * normal_velocity_term(pairs, omega, side, velocity, g, density, dt, normal_velocity)
-    source = np.where(rows, rhs, source)
-    if dummies:
-        lonely = solid & (sw <= 0) & ~dirichlet[:n_own]
-        sw_all = pairs.sum_i(pairs.w)
-        coef = np.where(lonely[i], scale * pairs.w / np.where(sw_all > 0, sw_all, 1.0)[i], coef)
-        source = np.where(lonely, 0.0, source)
-    return coef, source, rows
+    term = normal_velocity != "none"
+    m = side.m if term else np.zeros((n_own, 2))
+    u = _f64(velocity) if term else np.zeros((0, 2))
+    # One compiled pass (lsmps_kernels.extrapolated_rows): the numpy form of these rows and
+    # of normal_velocity_term (kept below as the formula's reference) took 0.75 s a step at
+    # 1e5 particles in (m,) and (m, 2) temporaries (measured, dam break, 1 rank).
+    return kern.extrapolated_rows(lsmps.csr_offsets(pairs.i, n_own), pairs.j, _f64(pairs.dx), _f64(pairs.w),
+                                  _f64(coef), _f64(source), kind == FLUID, solid,
+                                  np.ascontiguousarray(dirichlet[:n_own], dtype=np.bool_), g[0], g[1],
+                                  float(density), float(scale), bool(dummies), term, _f64(m), u, float(dt),
+                                  normal_velocity == "approach")
+
+
+def _f64(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
 
 
 def normal_velocity_term(pairs: Pairs, omega: np.ndarray, side: FluidSide, velocity: np.ndarray,

@@ -70,8 +70,8 @@ def shift(ps, fit, grad_c: np.ndarray, fluid: np.ndarray, surface: np.ndarray, d
     speed = np.hypot(u[:n_own, 0], u[:n_own, 1])
     movable = fluid & (fit.status != NO_FIT)
     dr = displacement(grad_c, speed, dt, l0, params, surface, movable)
-    gx = fit.gradient(np.ascontiguousarray(u[:, 0]))
-    gy = fit.gradient(np.ascontiguousarray(u[:, 1]))
+    grad_u = fit.gradients(u)  # ∇u_x, ∇u_y in one pass
+    gx, gy = grad_u[:, 0, :], grad_u[:, 1, :]
     du = np.stack([(dr * gx).sum(axis=1), (dr * gy).sum(axis=1)], axis=1)
     ps["velocity"][:n_own] += du
     ps["position"][:n_own] += dr

@@ -460,10 +460,8 @@ def _gradient(sim, st: StepState, ppe_pairs: Pairs) -> np.ndarray:
         if sch.surface_gradient == "first_order":  # the linear fit's gradient in the surface band
             band = _surface_band(ps, ppe_pairs, st)
             if band.any():
-                fit = lsmps.fit_for(ppe_pairs, ref)
-                rows = np.where(band[ppe_pairs.i][:, None], lsmps.first_order_rows(ppe_pairs, ref.l0),
-                                fit.coef[:, :2])
-                grad = np.where(band[:, None], fit.apply(rows, p_all), grad)
+                first = lsmps.fit_for(ppe_pairs, ref).first_order_gradient(p_all, band)  # first_order_rows' gradient
+                grad = np.where(band[:, None], first, grad)
         no_gradient = None
         if sch.gradient_condition is not None:
             # Gradient condition (thesis eq. 3.7): no pressure gradient where

@@ -333,6 +333,60 @@ def test_fit_is_cached_per_pair_list(lattice, ref):
     assert lsmps.fit_for(other, ref) is not fit
 
 
+def test_fit_outlives_a_dropped_geometry_and_no_cycle_keeps_it(ref):
+    """The fit is kept per particle (lsmps_kernels): it serves the pair list again after
+    drop_geometry/restore_geometry at the same positions (the step's solve), is built
+    afresh if the positions moved, and is freed with its pair list without the cycle
+    collector (the cached fit holds the pairs weakly)."""
+    import gc
+    import weakref
+
+    pos, _ = square_lattice(9, L0, 0.1, SEED)
+    pairs = pairs_at(pos, ref.re)
+    fit = lsmps.fit_for(pairs, ref)
+    g = fit.gradient(pos[:, 0] ** 2)
+    pairs.drop_geometry()
+    pairs.restore_geometry(pos, ref.re)
+    assert lsmps.fit_for(pairs, ref) is fit
+    np.testing.assert_array_equal(fit.gradient(pos[:, 0] ** 2), g)
+    moved = pos.copy()
+    moved[3] += 0.1 * L0
+    pairs.restore_geometry(moved, ref.re)
+    assert lsmps.fit_for(pairs, ref) is not fit
+    gone = weakref.ref(lsmps.fit_for(pairs, ref))
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        del pairs, fit
+        assert gone() is None
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def test_compiled_rows_are_the_numpy_forms_bit_for_bit(ref):
+    """The first-order gradient and the row-sum bound computed pair by pair in
+    lsmps_kernels give the numbers of their numpy forms exactly (same operations, same
+    order), on a lattice cut by a free edge (one-sided rows)."""
+    pos, _ = square_lattice(12, L0, 0.2, 5)
+    pairs = pairs_at(pos, ref.re)
+    fit = lsmps.fit_for(pairs, ref)
+    f = np.sin(pos[:, 0] / L0) + pos[:, 1] ** 2
+    band = np.arange(len(pos)) % 3 != 0
+    got = fit.first_order_gradient(f, band)
+    want = fit.apply(lsmps.first_order_rows(pairs, L0), f)
+    assert np.array_equal(got[band], want[band]) and not got[~band].any()
+    lap = fit.laplacian
+    mps_row = lsmps.mps_laplacian_row(pairs, ref)
+    for eta in (0.25, 0.9):
+        low = pairs.sum_i(lap) < eta * pairs.sum_i(mps_row)
+        assert np.array_equal(lsmps.positive_rows(pairs, lap, ref, eta), np.where(low[pairs.i], mps_row, lap))
+    assert np.array_equal(lsmps.LeastSquares(pairs, L0, ref.re, fallback_laplacian=mps_row).laplacian, lap)
+    coef = fit.coef
+    assert np.array_equal(fit.apply(coef[:, :2], f), fit.gradient(f))
+    assert np.array_equal(fit.apply(coef[:, 0], pos[:, 0]) + fit.apply(coef[:, 1], pos[:, 1]), fit.divergence(pos))
+
+
 def test_select_shares_add_up(lattice, ref):
     """``select`` keeps the selected pairs' terms, M_i from all pairs: the shares of a
     partition sum to the full gradient (linearity: round-off of the sums, 1e-12 of it)."""
