@@ -265,6 +265,19 @@ def compiled_modules(app, t_start):
 
 
 # --------------------------------------------------------------------------- post
+def run_spacing(outdir):
+    """The run's dx, from OUTDIR/result.json (or pysph_run.json if the driver is
+    still running), so that ``--post OUTDIR`` alone uses the spacing of the run."""
+    for name, key in (("result.json", "spacing_m"), ("pysph_run.json", "dx")):
+        try:
+            with open(os.path.join(outdir, name)) as f:
+                return float(json.load(f)[key])
+        except (OSError, KeyError, ValueError, TypeError):
+            continue
+    raise SystemExit("error: --post %s: no result.json/pysph_run.json to take dx "
+                     "from; pass --dx" % outdir)
+
+
 def post(outdir, dx):
     """Front per output (project python: needs scipy); writes front.csv, front.json."""
     import numpy as np
@@ -417,7 +430,9 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("outdir", nargs="?")
     p.add_argument("--scheme", choices=["wcsph", "sisph"], default="wcsph")
-    p.add_argument("--dx", type=float, default=0.012)
+    p.add_argument("--dx", type=float, default=None,
+                   help="particle spacing (m), default 0.012; with --post, default: "
+                   "the spacing_m of OUTDIR/result.json")
     p.add_argument("--threads", type=int, choices=[1, 2], default=1)
     p.add_argument("--end", type=float, default=0.35)
     p.add_argument("--timeout", type=float, default=None,
@@ -428,7 +443,11 @@ def main(argv=None):
     p.add_argument("--_child", choices=["warmup", "timed"], help=argparse.SUPPRESS)
     opts = p.parse_args(argv)
     if opts.post:
-        return post(os.path.abspath(opts.post), opts.dx)
+        outdir = os.path.abspath(opts.post)
+        dx = opts.dx if opts.dx is not None else run_spacing(outdir)
+        return post(outdir, dx)
+    if opts.dx is None:
+        opts.dx = 0.012
     if not opts.outdir:
         p.error("OUTDIR is required")
     if opts._child:
