@@ -70,7 +70,6 @@ if [[ $skip != *" pysph "* ]]; then
         d="$out/pysph/${scheme}_dx${dx}_th$th"
         log "PySPH $scheme dx=$dx threads=$th"
         "$pysph_py" run_scripts/peers/pysph_dam_break.py "$d" --scheme "$scheme" --dx "$dx" --threads "$th"
-        $py run_scripts/peers/pysph_dam_break.py --post "$d"
       done
     done
   done
