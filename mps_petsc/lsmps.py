@@ -75,9 +75,10 @@ __all__ = ["LeastSquares", "fit_for", "first_order_rows", "positive_rows", "grad
 def csr_offsets(i: np.ndarray, n_own: int) -> np.ndarray:
     """indptr of a pair list grouped by i (pairs of a at indptr[a]:indptr[a+1]);
     refuses a list that is not grouped."""
-    if len(i) > 1 and np.any(np.diff(i) < 0):
+    indptr, grouped = kern.csr_offsets(i, n_own)  # one compiled pass (searchsorted: 14 ms at 2.8e6 pairs)
+    if not grouped:
         raise ValueError("LSMPS needs the pairs grouped by i (CSR order, as PairList.at gives them)")
-    return np.searchsorted(i, np.arange(n_own + 1)).astype(np.int64)
+    return indptr
 
 
 class LeastSquares:
@@ -120,7 +121,7 @@ class LeastSquares:
 
     @staticmethod
     def _geometry(pairs: Pairs):
-        return (np.ascontiguousarray(pairs.dx, dtype=np.float64), np.ascontiguousarray(pairs.r, dtype=np.float64))
+        return _contiguous(pairs.dx), _contiguous(pairs.r)
 
     @property
     def pairs(self) -> Pairs:
@@ -212,10 +213,18 @@ class LeastSquares:
         if self._fitted[1]() is pairs.dx and self._fitted[2]() is pairs.r:
             return True  # the very arrays fitted
         dx, r = self._geometry(pairs)
-        return len(r) == self.indptr[-1] and kern.geometry_print(dx, r) == self.geometry
+        if len(r) != self.indptr[-1] or kern.geometry_print(dx, r) != self.geometry:
+            return False
+        self._fitted = (self._fitted[0], weakref.ref(dx), weakref.ref(r))  # checked once per restore
+        return True
 
 
 def _contiguous(phi) -> np.ndarray:
+    """``phi`` itself if it is a C-contiguous float64 array (np.ascontiguousarray with a
+    dtype returns a new view of an array that has a base, and the fit's check that it
+    still sees the arrays it fitted is by identity), else a float64 copy."""
+    if isinstance(phi, np.ndarray) and phi.dtype == np.float64 and phi.flags.c_contiguous:
+        return phi
     return np.ascontiguousarray(phi, dtype=np.float64)
 
 

@@ -115,6 +115,21 @@ def _scale(rs):
 
 
 @njit(cache=True)
+def csr_offsets(i, n_own):
+    """(indptr (n_own + 1,), grouped): the CSR offsets of a pair list by its rows i, one
+    pass; ``grouped`` false if i ever decreases or leaves 0 ≤ i < n_own (indptr is then
+    meaningless)."""
+    indptr = np.zeros(n_own + 1, np.int64)
+    for s in range(i.shape[0]):
+        if (s > 0 and i[s] < i[s - 1]) or i[s] < 0 or i[s] >= n_own:
+            return indptr, False
+        indptr[i[s] + 1] += 1
+    for a in range(n_own):
+        indptr[a + 1] += indptr[a]
+    return indptr, True
+
+
+@njit(cache=True)
 def fit_order(status):
     """5, 2 or 0 terms of each particle's fit (FULL, FIRST_ORDER, NO_FIT)."""
     out = np.empty(status.shape[0], np.int64)
@@ -198,11 +213,12 @@ def lsmps_rows(indptr, dx, r, radius, rs, invs, order, cols):
     for a in range(n):
         if order[a] == 0:
             continue
+        inv, o = invs[a], order[a]  # one view per particle, not per pair
         for s in range(indptr[a], indptr[a + 1]):
             if r[s] < radius:
                 w = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs, p)
                 for c in range(cols.shape[0]):
-                    coef[s, c] = _pair_coef(invs[a], order[a], scale, w, p, cols[c])
+                    coef[s, c] = _pair_coef(inv, o, scale, w, p, cols[c])
     return coef
 
 
@@ -225,10 +241,11 @@ def lsmps_laplacian(indptr, dx, r, radius, rs, invs, order, fallback, fallback_w
                 for s in range(indptr[a], indptr[a + 1]):
                     lap[s] = fallback_scale * fallback_w[s]
             continue
+        inv = invs[a]
         for s in range(indptr[a], indptr[a + 1]):
             if r[s] < radius:
                 w = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs, p)
-                lap[s] = _pair_coef(invs[a], 5, scale, w, p, 2) + _pair_coef(invs[a], 5, scale, w, p, 4)
+                lap[s] = _pair_coef(inv, 5, scale, w, p, 2) + _pair_coef(inv, 5, scale, w, p, 4)
     return lap
 
 
@@ -248,11 +265,12 @@ def lsmps_apply(indptr, j, dx, r, radius, rs, invs, order, cols, phi, select):
     for a in range(n):
         if order[a] == 0:
             continue
+        inv, o = invs[a], order[a]
         for s in range(indptr[a], indptr[a + 1]):
             if r[s] < radius and (every or select[s]):
                 w = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs, p)
                 for c in range(nc):
-                    cs[c] = _pair_coef(invs[a], order[a], scale, w, p, cols[c])
+                    cs[c] = _pair_coef(inv, o, scale, w, p, cols[c])
                 for f in range(nf):
                     d = phi[j[s], f] - phi[a, f]
                     for c in range(nc):
