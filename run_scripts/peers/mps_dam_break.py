@@ -6,8 +6,9 @@ Runs ``cases/dam_break.yaml`` (the Martin & Moyce column, a = 0.216 m, tank 4a) 
 ``scheme.preset=<scheme>``, ``particles.spacing=DX``, Δt = 1e-3 s · DX / 0.012 m (the
 shipped case's Courant number at every spacing), to ``--end`` with a snapshot every
 0.005 s, on N ranks (``python -m mps_petsc.launch N`` gives the mpirun line; one rank runs
-without mpirun). The wall time is the whole
-command as a user runs it (start-up, numba's cached kernels, the run, the output).
+without mpirun). The wall time ``wall_s``
+is the run's own clock (run.json: set-up, steps, output; the interpreter's start-up
+excluded, as for the peers), ``process_wall_s`` the whole command.
 Then the front of each snapshot by ``front.particle_front`` (the rule every tool is
 scored by) goes to OUTDIR/front.csv, and OUTDIR/result.json holds the run's record in
 the benchmark's contract (README.md here).
@@ -33,14 +34,15 @@ from front import particle_front  # noqa: E402
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     p.add_argument("outdir")
     p.add_argument("--scheme", choices=("original", "lsmps"), default="original")
     p.add_argument("--dx", type=float, required=True)
     p.add_argument("--ranks", type=int, default=1)
     p.add_argument("--end", type=float, default=0.35)
-    p.add_argument("--extra", nargs="*", default=[], help="further case overrides or PETSc flags")
-    a = p.parse_args(argv)
+    # Anything else (case overrides key=value, PETSc flags -ppe_...) goes to the run as it is.
+    a, extra = p.parse_known_args(argv)
+    a.extra = extra
     out = os.path.abspath(a.outdir)
     run_dir = os.path.join(out, "run")
     os.makedirs(out, exist_ok=True)
@@ -90,7 +92,11 @@ def main(argv=None):
     result = {
         "tool": "mps_petsc", "method": f"MPS, scheme.preset={a.scheme}", "scheme": a.scheme,
         "resolution": f"dx={a.dx * 1e3:g}mm", "spacing_m": a.dx, "workers": a.ranks, "worker_kind": "ranks",
-        "size": size, "size_kind": "particles", "n_fluid": n_fluid, "end_time_s": a.end, "wall_s": wall,
+        "size": size, "size_kind": "particles", "n_fluid": n_fluid, "end_time_s": a.end,
+        # The solve as the run's own clock has it (run.json wall_s: from the set-up of the
+        # particles to the last output; the interpreter's start-up and imports excluded, as
+        # PySPH's Solver.solve() is timed), and the whole command beside it.
+        "wall_s": float(summary.get("wall_s", wall)), "process_wall_s": wall,
         "time_steps": steps, "status": status, "command": " ".join(cmd),
         "settings": {"dt_s": dt, "preset": a.scheme, "extra": a.extra,
                      "petsc_options": summary.get("petsc_options"), "ksp_iterations_mean": ksp_mean,

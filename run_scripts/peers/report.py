@@ -12,7 +12,8 @@ for each run its wall time and the front errors of front.py —
   (/work/shared/reference, interFoam at a/96, α = 0.5);
 - ``vs_mm`` / ``vs_mm_shift``: RMS against Martin & Moyce, raw and with the
   experiment's T − 0.175 (its gate opening; front.martin_moyce_rms).
-Then the target of the issue: for each accuracy level a peer reaches (each peer run's
+Wall time is each tool's solve, start-up excluded (``solve_seconds``); the CSV
+keeps each runner's ``wall_s`` too (interFoam: meshing and set-up included). Then the target of the issue: for each accuracy level a peer reaches (each peer run's
 ``vs_foam``), the fastest mps_petsc run at least as accurate, and its wall time over the
 fastest peer run that reaches that level.
 """
@@ -38,6 +39,12 @@ REFERENCE = "/work/shared/reference/dam_break_interfoam_front.csv"
 GATE_SHIFT = -0.175
 
 
+def solve_seconds(r):
+    """The solve's wall time, start-up excluded, by each runner's own clock: mps_petsc
+    run.json wall_s, PySPH Solver.solve(), interFoam the interFoam process."""
+    return float(r.get("solver_wall_s", r["wall_s"]))
+
+
 def load_runs(out):
     runs = []
     for path in sorted(glob.glob(os.path.join(out, "*", "*", "result.json"))):
@@ -46,6 +53,7 @@ def load_runs(out):
         r["dir"] = os.path.relpath(d, out)
         fpath = os.path.join(d, "front.csv")
         r["front"] = np.genfromtxt(fpath, delimiter=",", names=True) if os.path.exists(fpath) else None
+        r["solve_s"] = solve_seconds(r)
         runs.append(r)
     return runs
 
@@ -112,15 +120,15 @@ def target(runs):
     rows = []
     for p in sorted(peers, key=lambda r: r["vs_foam"]):
         e = p["vs_foam"]
-        fastest_peer = min(r["wall_s"] for r in peers if r["vs_foam"] <= e)
+        fastest_peer = min(r["solve_s"] for r in peers if r["vs_foam"] <= e)
         cand = [m for m in mine if m["vs_foam"] <= e]
-        best = min(cand, key=lambda m: m["wall_s"]) if cand else None
-        rows.append((p, e, fastest_peer, best, best["wall_s"] / fastest_peer if best else math.nan))
+        best = min(cand, key=lambda m: m["solve_s"]) if cand else None
+        rows.append((p, e, fastest_peer, best, best["solve_s"] / fastest_peer if best else math.nan))
     return rows
 
 
 def write(out, runs, finest):
-    cols = ["tool", "method", "resolution", "workers", "worker_kind", "size", "size_kind", "time_steps", "wall_s",
+    cols = ["tool", "method", "resolution", "workers", "worker_kind", "size", "size_kind", "time_steps", "solve_s", "wall_s",
             "status", "vs_foam", "vs_foam_band", "vs_ref", "vs_mm", "vs_mm_shift", "dir"]
     with open(os.path.join(out, "work_precision.csv"), "w", newline="") as f:
         w = csv.writer(f)
@@ -137,11 +145,11 @@ def write(out, runs, finest):
                   f"{finest['workers']} {finest['worker_kind']}, `{finest['dir']}`): RMS of Z = x/a over T = 0.3–3; "
                   "band = distance outside its α = 0.1–0.9 band; ref = the shipped reference (interFoam a/96, α = 0.5); "
                   "M&M = Martin & Moyce, raw and with the experiment's T − 0.175. Front rule: front.py.", ""]
-    lines += ["| tool | method | resolution | workers | size | steps | wall (s) | status | RMS vs finest interFoam | band | vs ref | vs M&M raw | M&M T−0.175 |",
+    lines += ["| tool | method | resolution | workers | size | steps | solve wall (s) | status | RMS vs finest interFoam | band | vs ref | vs M&M raw | M&M T−0.175 |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(runs, key=lambda r: (label(r), r["workers"], -r["spacing_m"])):
         lines.append(f"| {r['tool']} | {r['method']} | {r['resolution']} | {r['workers']} {r['worker_kind']} | "
-                     f"{r['size']} {r['size_kind']} | {r.get('time_steps') or '–'} | {r['wall_s']:.1f} | {r['status']} | "
+                     f"{r['size']} {r['size_kind']} | {r.get('time_steps') or '–'} | {r['solve_s']:.1f} | {r['status']} | "
                      f"{fmt(r['vs_foam'])} | {fmt(r['vs_foam_band'])} | {fmt(r['vs_ref'])} | {fmt(r['vs_mm'])} | {fmt(r['vs_mm_shift'])} |")
     lines += ["", "## The target: mps_petsc's wall time at each accuracy a peer reaches", "",
               "| peer run | its RMS vs finest interFoam | fastest peer at that RMS (s) | fastest mps_petsc at that RMS | its wall (s) | ratio (target ≤ 1/3) |",
@@ -149,7 +157,7 @@ def write(out, runs, finest):
     for p, e, tp, best, ratio in target(runs):
         b = f"{best['method']} {best['resolution']} {best['workers']} {best['worker_kind']}" if best else "none reaches it"
         lines.append(f"| {p['method']} {p['resolution']} {p['workers']} {p['worker_kind']} | {e:.3f} | {tp:.1f} | {b} | "
-                     f"{fmt(best['wall_s'], 1) if best else '–'} | {fmt(ratio, 2)} |")
+                     f"{fmt(best['solve_s'], 1) if best else '–'} | {fmt(ratio, 2)} |")
     open(os.path.join(out, "work_precision.md"), "w").write("\n".join(lines) + "\n")
 
     import matplotlib
@@ -163,18 +171,18 @@ def write(out, runs, finest):
             series.setdefault(series_key(r), []).append(r)
     markers = "osD^v<>ph*"
     for k, (key, rs) in enumerate(sorted(series.items())):
-        rs = sorted(rs, key=lambda r: r["wall_s"])
+        rs = sorted(rs, key=lambda r: r["solve_s"])
         name = f"{key[0]}, {key[1]} {key[2]}"
         ls = "-" if key[1] == 1 else "--"
         for ax, col in zip(axes, ("vs_foam", "vs_mm")):
-            pts = [(r["wall_s"], r[col]) for r in rs if math.isfinite(r[col]) and r[col] > 0]
+            pts = [(r["solve_s"], r[col]) for r in rs if math.isfinite(r[col]) and r[col] > 0]
             if pts:
                 ax.plot(*zip(*pts), ls, marker=markers[k % len(markers)], label=name)
     for ax, title in zip(axes, ("RMS of Z vs the finest interFoam front", "RMS of Z vs Martin & Moyce (raw)")):
         if ax.lines:
             ax.set_xscale("log")
             ax.set_yscale("log")
-        ax.set_xlabel("wall time (s)")
+        ax.set_xlabel("wall time of the solve (s)")
         ax.set_title(title)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=7)
@@ -191,7 +199,7 @@ def ksp_table(out, runs):
     for r in sorted(runs, key=lambda r: r["dir"]):
         s = r.get("settings", {})
         it = s.get("ksp_iterations_mean")
-        lines.append(f"| {r['dir']} | {r.get('scheme')} | `{' '.join(s.get('extra', []))}` | {r['wall_s']:.1f} | "
+        lines.append(f"| {r['dir']} | {r.get('scheme')} | `{' '.join(s.get('extra', []))}` | {r['solve_s']:.1f} | "
                      f"{it if it is None else round(it, 2)} | {r['status']} | {r['vs_foam']:.4f} | {r['vs_ref']:.4f} | {r['vs_mm']:.4f} |")
     with open(os.path.join(out, "work_precision.md"), "a") as f:
         f.write("\n".join(lines) + "\n")

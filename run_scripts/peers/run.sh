@@ -90,11 +90,11 @@ if [[ $skip != *" ksp "* ]]; then
     for rtol in 1e-4 1e-6 1e-8 1e-10; do
       log "ksp study $scheme rtol=$rtol"
       $py run_scripts/peers/mps_dam_break.py "$out/ksp/${scheme}_rtol$rtol" --scheme "$scheme" --dx "$ksp_dx" --ranks 1 \
-        --extra -ppe_ksp_rtol "$rtol"
+        -ppe_ksp_rtol "$rtol"
     done
     log "ksp study $scheme: aggressive coarsening, strong threshold 0.5"
     $py run_scripts/peers/mps_dam_break.py "$out/ksp/${scheme}_aggnl1" --scheme "$scheme" --dx "$ksp_dx" --ranks 1 \
-      --extra -ppe_pc_hypre_boomeramg_agg_nl 1 -ppe_pc_hypre_boomeramg_strong_threshold 0.5
+      -ppe_pc_hypre_boomeramg_agg_nl 1 -ppe_pc_hypre_boomeramg_strong_threshold 0.5
   done
 fi
 
