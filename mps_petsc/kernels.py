@@ -347,3 +347,65 @@ def min_rows(i, values, start):
         if values[s] < out[i[s]]:
             out[i[s]] = values[s]
     return out
+
+
+@njit(cache=True)
+def _root(parent, v):
+    """Root of v in the union-find forest, halving the path on the way."""
+    while parent[v] != v:
+        parent[v] = parent[parent[v]]
+        v = parent[v]
+    return v
+
+
+@njit(cache=True)
+def components(i, j, node, n):
+    """Connected components of the undirected graph on the ``n`` nodes where ``node``
+    holds, with an edge for every pair (i[s], j[s]) whose two ends are nodes.
+
+    Union-find with path halving, the smaller root kept (one pass over the pairs, no
+    matrix; scipy's csgraph needs the graph as a sparse matrix first). Returns
+    (comp, n_comp): comp[v] in 0..n_comp−1 for a node, −1 otherwise."""
+    parent = np.arange(n)
+    for s in range(i.shape[0]):
+        a, b = i[s], j[s]
+        if node[a] and node[b]:
+            ra, rb = _root(parent, a), _root(parent, b)
+            if ra != rb:
+                if ra < rb:
+                    parent[rb] = ra
+                else:
+                    parent[ra] = rb
+    comp = np.full(n, -1, np.int64)
+    number = np.full(n, -1, np.int64)
+    n_comp = 0
+    for v in range(n):
+        if node[v]:
+            r = _root(parent, v)
+            if number[r] < 0:
+                number[r] = n_comp
+                n_comp += 1
+            comp[v] = number[r]
+    return comp, n_comp
+
+
+@njit(cache=True)
+def spread_min_max(comp, n_comp, low, high, low_empty):
+    """Per node v of a component: (min of ``low``, max of ``high``) over its
+    component's members; (``low_empty``, 0) where comp[v] < 0."""
+    lo = np.full(n_comp, low_empty, low.dtype)
+    hi = np.zeros(n_comp, high.dtype)
+    for v in range(comp.shape[0]):
+        c = comp[v]
+        if c >= 0:
+            if low[v] < lo[c]:
+                lo[c] = low[v]
+            if high[v] > hi[c]:
+                hi[c] = high[v]
+    out_lo = np.full(comp.shape[0], low_empty, low.dtype)
+    out_hi = np.zeros(comp.shape[0], high.dtype)
+    for v in range(comp.shape[0]):
+        c = comp[v]
+        if c >= 0:
+            out_lo[v], out_hi[v] = lo[c], hi[c]
+    return out_lo, out_hi

@@ -13,7 +13,7 @@ each is made well posed by one pinned row.
 
 Components, across ranks (label propagation over the halo): each rank labels the
 connected components of its local graph (owned and ghost PPE particles, the pairs
-of the PPE, ``scipy.sparse.csgraph.connected_components``). Every particle carries a
+of the PPE; a compiled union-find, ``kernels.components``). Every particle carries a
 label, the smallest global id of its block found so far, and a flag, whether its
 block holds a Dirichlet row. A local component gives all its members the smallest
 label and the "or" of the flags of its members, owned and ghost; the ghosts are then
@@ -37,8 +37,10 @@ the block that mean: adding a constant to a block satisfies all its rows but the
 pinned one, whose equation is the one dropped.
 
 Cost, measured on one rank on a 400 × 250 lattice (1e5 particles, 1.2e6 pairs):
-45 ms (the components and two label passes), against 170 ms for the pair list
-itself; one halo refresh per pass on several ranks.
+45 ms with scipy's csgraph and ``np.minimum.at`` and two label passes, against 170 ms
+for the pair list itself; the compiled union-find and spread, and one pass where there
+are no ghosts, replace that (figures in docs/results/performance.md); one halo refresh
+per pass on several ranks.
 
 Left alone: a closed domain with no Dirichlet row anywhere and one block (the
 periodic channel): the solver attaches the constant null space and returns zero mean
@@ -51,9 +53,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
+from . import kernels
 from .neighbours import Pairs
 
 LABEL_FIELD, REACH_FIELD = "block_label", "block_reach"
@@ -103,30 +104,27 @@ def find_and_pin(pairs: Pairs, unknown: np.ndarray, dirichlet: np.ndarray, ids: 
     """
     n_own = pairs.n_own
     n = len(unknown)
-    i, j = np.asarray(pairs.i), np.asarray(pairs.j)
-    keep = unknown[i] & unknown[j] & ((j >= n_own) | (i < j))  # each undirected edge once
-    graph = coo_matrix((np.ones(int(keep.sum()), np.int8), (i[keep], j[keep])), shape=(n, n))
-    n_comp, comp = connected_components(graph, directed=False)
+    # The local graph's components, once (the pairs do not change between passes).
+    comp, _n_comp = kernels.components(np.asarray(pairs.i), np.asarray(pairs.j), unknown, n)
     big = np.int64(2**53)  # above every id; exact through the halo's float64 rows
     label = np.where(unknown, ids, big).astype(np.int64)
     reach = (dirichlet & unknown).astype(np.int8)
     iterations = 0
     while True:
         iterations += 1
-        comp_label = np.full(n_comp, big, np.int64)
-        np.minimum.at(comp_label, comp, label)
-        comp_reach = np.zeros(n_comp, np.int8)
-        np.maximum.at(comp_reach, comp, reach)
-        new_label = np.where(unknown[:n_own], comp_label[comp[:n_own]], big)
-        new_reach = np.where(unknown[:n_own], comp_reach[comp[:n_own]], 0).astype(np.int8)
+        comp_label, comp_reach = kernels.spread_min_max(comp, _n_comp, label, reach, big)
+        new_label, new_reach = comp_label[:n_own], comp_reach[:n_own]
         changed = not (np.array_equal(new_label, label[:n_own]) and np.array_equal(new_reach, reach[:n_own]))
         label[:n_own], reach[:n_own] = new_label, new_reach
+        if halo is None or ps is None or (comm.size == 1 and n == n_own):
+            # No ghosts (one rank, no periodic image): the local components are the
+            # whole blocks, so one pass is final; a second would only confirm it.
+            break
         # Ghosts changed locally too (their component's values) but are owned elsewhere:
         # refresh them from their owners; a change there shows in the owner's `changed`.
-        if halo is not None and ps is not None:  # collective: every rank, ghosts or none
-            ps[LABEL_FIELD], ps[REACH_FIELD] = label[:n_own].copy(), reach[:n_own].copy()
-            halo.refresh(ps, [LABEL_FIELD, REACH_FIELD])
-            label[n_own:], reach[n_own:] = ps[LABEL_FIELD][n_own:], ps[REACH_FIELD][n_own:]
+        ps[LABEL_FIELD], ps[REACH_FIELD] = label[:n_own].copy(), reach[:n_own].copy()
+        halo.refresh(ps, [LABEL_FIELD, REACH_FIELD])  # collective: every rank, ghosts or none
+        label[n_own:], reach[n_own:] = ps[LABEL_FIELD][n_own:], ps[REACH_FIELD][n_own:]
         if not comm.any(changed):
             break
     own_unknown = unknown[:n_own]
