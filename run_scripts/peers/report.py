@@ -175,7 +175,9 @@ def write(out, runs, finest):
         name = f"{key[0]}, {key[1]} {key[2]}"
         ls = "-" if key[1] == 1 else "--"
         for ax, col in zip(axes, ("vs_foam", "vs_mm")):
-            pts = [(r["solve_s"], r[col]) for r in rs if math.isfinite(r[col]) and r[col] > 0]
+            # the yardstick's own grid scores ~0 against itself: left out of that panel
+            pts = [(r["solve_s"], r[col]) for r in rs if math.isfinite(r[col]) and r[col] > 0
+                   and not (col == "vs_foam" and r.get("is_reference"))]
             if pts:
                 ax.plot(*zip(*pts), ls, marker=markers[k % len(markers)], label=name)
     for ax, title in zip(axes, ("RMS of Z vs the finest interFoam front", "RMS of Z vs Martin & Moyce (raw)")):
