@@ -60,9 +60,22 @@ def default_options(symmetric: bool = True) -> dict[str, object]:
     BiCGStab 4 iterations 4.8 ms; dam break (1368, 40 steps) GMRES 6 / 3.7 ms,
     BiCGStab 3.5 / 5.0 ms; the periodic Taylor–Green vortex (its singular PPE)
     GMRES 4.6 iterations, BiCGStab DIVERGED_MAX_IT. GMRES: never slower by more than
-    1.4×, and it solves the singular system."""
+    1.4×, and it solves the singular system.
+
+    The non-symmetric PPE's BoomerAMG uses HMIS coarsening with ext+i interpolation
+    instead of hypre's Falgout/classical default: with Falgout the iterations depend on
+    the row order, and the order a 2-rank run gives its rows doubles them. Measured on
+    the dam break's first lsmps PPE at 1.06e6 unknowns (docs/results/peers.md): GMRES
+    to 1e-8 took 20 iterations in the 1-rank order and 30 in the 2-rank order (the same
+    matrix, solved on 1 rank), 8 in either with HMIS + ext+i; whole steps
+    (run_scripts/bench.sh, 5 steps, 1 / 2 ranks) 16.9 / 14.4 s → 15.2 / 8.83 s at 1.06e6
+    and 1.40 / 0.761 → 1.36 / 0.767 s at 1e5. The symmetric (original) PPE keeps the
+    defaults: there HMIS and PMIS cost more per step on 1 and 2 ranks."""
     pc = "hypre" if PETSc.Sys.hasExternalPackage("hypre") else "gamg"
-    return {"ksp_type": "cg" if symmetric else "gmres", "pc_type": pc, "ksp_rtol": 1.0e-8}
+    options = {"ksp_type": "cg" if symmetric else "gmres", "pc_type": pc, "ksp_rtol": 1.0e-8}
+    if not symmetric and pc == "hypre":
+        options.update(pc_hypre_boomeramg_coarsen_type="HMIS", pc_hypre_boomeramg_interp_type="ext+i")
+    return options
 
 
 def _as_option(value) -> str | None:

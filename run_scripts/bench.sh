@@ -3,7 +3,8 @@
 # particles, a fixed number of steps, on 1 and 2 ranks; prints per step the wall time,
 # µs per particle-step, each phase's share (PETSc -log_view events), KSP iterations.
 #   usage: run_scripts/bench.sh [OUTROOT]      (env: STEPS=20, BIG=0, SPACINGS="0.003 0.001", REPEAT=1,
-#                                               SCHEME=original or lsmps: scheme.preset)
+#                                               SCHEME=original or lsmps: scheme.preset,
+#                                               EXTRA="...": further overrides or PETSc flags)
 # REPEAT=3 runs each size and rank count three times, interleaved, and the table keeps
 # the run of median step time (this machine's timings vary by 10-25 % run to run).
 set -euo pipefail
@@ -25,7 +26,7 @@ for l0 in $spacings; do
       [[ $repeat -gt 1 ]] && d="${d}_r$r"
       mkdir -p "$d"
       NP=$np run_scripts/run.sh cases/dam_break.yaml "scheme.preset=$scheme" "output.dir=$d" "particles.spacing=$l0" "time.dt=$dt" \
-        "time.max_steps=$steps" output.every=100.0 diagnostics.progress_seconds=60 -log_view ":$d/log_view.txt"
+        "time.max_steps=$steps" output.every=100.0 diagnostics.progress_seconds=60 ${EXTRA:-} -log_view ":$d/log_view.txt"
       dirs+=("$d")
     done
   done
