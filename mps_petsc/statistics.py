@@ -60,7 +60,10 @@ def shedding_periods(t: np.ndarray, lift: np.ndarray, smooth: float | None = Non
       (default: a quarter of the spectral period), so that noise adds no crossings.
 
     ``periods`` is the window's length over the crossing period (the spectral one where
-    fewer than two crossings exist). Estimates that disagree say the lift is not
+    fewer than two crossings exist, or where the crossings' frequency lies outside
+    ``band``); 0 and both periods None where neither estimate exists, as in a window
+    shorter than two periods of the band (SPHERIC Test 6's 4 s at St ≈ 0.15, U = D = 1,
+    a period of about 7 s). Estimates that disagree say the lift is not
     clearly periodic: both are returned so the reader sees it.
     """
     t, lift = np.asarray(t, float), np.asarray(lift, float)
@@ -80,7 +83,12 @@ def shedding_periods(t: np.ndarray, lift: np.ndarray, smooth: float | None = Non
         near = np.arange(max(k - 2, search[0]), min(k + 3, search[-1] + 1))  # at it
         spectral_period = float(1.0 / freq[near[np.argmax(raw_power[near])]])
     if smooth is None:
-        smooth = 0.25 * spectral_period if spectral_period else None
+        # a quarter of the spectral period; where the window holds no two periods of the
+        # band, a quarter of the band's shortest period, so that noise adds no crossings
+        if spectral_period:
+            smooth = 0.25 * spectral_period
+        elif band is not None and np.isfinite(band[1]):
+            smooth = 0.25 / band[1]
     signal = raw
     if smooth:
         width = max(1, int(round(smooth / dt)))
@@ -91,6 +99,8 @@ def shedding_periods(t: np.ndarray, lift: np.ndarray, smooth: float | None = Non
     where = np.nonzero(state)[0]
     up = where[1:][(armed[:-1] < 0) & (armed[1:] > 0)]
     crossing_period = float(np.diff(grid[up]).mean()) if len(up) >= 2 else None
+    if crossing_period and band is not None and not band[0] <= 1.0 / crossing_period <= band[1]:
+        crossing_period = None  # outside the plausible band: noise, not shedding
     period = crossing_period or spectral_period
     return {"period_crossings": crossing_period, "period_spectrum": spectral_period,
             "crossings": int(len(up)), "periods": float(span / period) if period else 0.0,

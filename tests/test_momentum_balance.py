@@ -109,3 +109,22 @@ def test_shedding_period_of_a_noisy_sine():
     # Plain zero crossings of the raw signal would count the noise (over 1000 here);
     # the hysteresis keeps the count at the number of periods.
     assert abs(s["crossings"] - 8.0 / 0.74) <= 1.5
+
+
+def test_no_shedding_period_from_noise_outside_the_band():
+    """White noise over 4 s with the band of St 0.05–0.5 at U = D = 1 (SPHERIC Test 6's
+    window, whose shedding period, about 7 s, is longer than the window): the window
+    holds no two periods of the band, so no spectral peak is searched, and the raw
+    noise's crossings (spaced ~10 ms here) are not a shedding period. Before the band
+    filter the analysis reported 32 periods in such a window. A sine of period 1 s
+    under the same noise, with a band that holds it (St up to 2), is still found by its
+    crossings (5 %: four periods in the window, the crossings' mean spacing)."""
+    from mps_petsc.statistics import shedding_periods
+
+    rng = np.random.default_rng(7)
+    t = np.arange(3.0, 7.0, 5e-3)
+    noise = rng.normal(size=len(t))
+    s = shedding_periods(t, noise, band=(0.05, 0.5))
+    assert s["period_crossings"] is None and s["periods"] == 0.0
+    s = shedding_periods(t, 3 * np.sin(2 * np.pi * t / 1.0) + noise, band=(0.05, 2.0))
+    assert s["period_crossings"] == pytest.approx(1.0, rel=0.05)

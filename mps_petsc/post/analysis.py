@@ -282,10 +282,14 @@ def main(argv=None) -> int:
         except ValueError as e:  # too few samples for the batches
             print(f"no interval: {e}")
             return 0
+        head = f"mean C_d {m.mean_cd:.3f} ± {m.half_width_95:.3f} (95 %, {m.batches} batch means); "
+        if m.period_s is None and m.period_spectrum_s is None:
+            print(head + "no shedding period found at St 0.05–0.5 (a window shorter than two such "
+                  "periods holds none; the interval then rests on the batches alone)")
+            return 0
         period = "none found" if m.period_s is None else f"{m.period_s:.3g} s"
         st = "" if m.strouhal is None else f", St = {m.strouhal:.3f}"
-        print(f"mean C_d {m.mean_cd:.3f} ± {m.half_width_95:.3f} (95 %, {m.batches} batch means); "
-              f"shedding period {period} (spectrum {m.period_spectrum_s or float('nan'):.3g} s){st}; "
+        print(head + f"shedding period {period} (spectrum {m.period_spectrum_s or float('nan'):.3g} s){st}; "
               f"the window covers {m.periods:.1f} periods")
         return 0
     if len(argv) == 2 and argv[0] == "body_pressure":
