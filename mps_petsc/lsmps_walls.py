@@ -133,14 +133,40 @@ def fluid_side(pairs: Pairs, kind: np.ndarray, velocity: np.ndarray, dummies: bo
     return FluidSide(rows, m, u_bar)
 
 
-def divergence_velocity(side: FluidSide, velocity: np.ndarray, n_own: int) -> np.ndarray:
-    """The owned velocities for the PPE source's ∇·u*: u* of the fluid, ū* at the wall
-    rows. The no-penetration condition is the wall rows' (:func:`neumann_rows`); a
-    fluid fit that read the wall's own velocity as well would impose it twice
-    (measured, still tank from rest: pressure slope 2.1 ρg with the Neumann rows,
-    1.6 ρg with the extrapolated rows; the wall's velocity with no gravity term in
-    the extrapolation gives 0.6 ρg: the least-squares divergence of a velocity jump is
-    no sharp layer)."""
+def divergence_velocity(side: FluidSide, velocity: np.ndarray, n_own: int, mode: str = "fluid_mean",
+                        gravity=(0.0, 0.0), dt: float = 0.0) -> np.ndarray:
+    """The owned velocities for the PPE source's ∇·u*: u* of the fluid, and at the wall
+    rows (``scheme.wall_divergence``):
+
+    ``fluid_mean``: ū*. The no-penetration condition is the wall rows' (:func:`neumann_rows`,
+    or the extrapolation's normal-velocity term); a fluid fit that read the wall's own
+    velocity as well would impose it twice (measured, still tank from rest: pressure
+    slope 2.1 ρg with the Neumann rows, 1.6 ρg with the extrapolated rows; the wall's
+    velocity with no gravity term in the extrapolation gives 0.6 ρg: the least-squares
+    divergence of a velocity jump is no sharp layer).
+
+    ``normal``: ū* + [(u_w + Δt g − ū*)·m] m, the fluid's tangential velocity and the
+    wall's normal one, moved by the prediction's Δt g as the fluid is (the hydrostatic
+    part is the extrapolation's, ρ g·(x_w − x_j), so at rest the row reads ū* and
+    imposes nothing twice). The body's motion then enters the source as a jump in
+    the normal velocity, as a moving wall's velocity enters the continuity equation
+    in SPH (Adami et al. 2012), instead of through the extrapolated pressure.
+    Measured on SPHERIC Test 6 at D/l0 = 10 (docs/results/spheric_test6.md): with
+    ``wall_normal_velocity: full`` the ring and the first fluid row form a
+    checkerboard (P 1.05 and 0.02 at the front face, the second row 0.62 at t = 2.5)
+    and the mean C_D over t = 1.5–3 rises from 4.26 to 5.88 when Δt is halved, because
+    the term asks every fluid neighbour within the fit, whose velocity differs from the
+    body's by the flow's own gradient, to reach the body's velocity in one step; with
+    ``normal`` and no term the face pressure is smooth (ring 0.14, rows 0.15, 0.17) and
+    the same mean goes from 2.84 to 2.32. Neither is the reference's drag (1.87 over
+    3–7, start-up peak 8.9): with ``normal`` the first fluid row in front of the face
+    moves at 0.77 U (1.00 U under the original scheme), the push of the body reaching
+    the fluid through the fit's spread-out divergence of the jump."""
+    if mode == "normal":
+        reference = velocity[:n_own] + dt * np.asarray(gravity, dtype=np.float64)
+        jump = ((reference - side.u_bar) * side.m).sum(axis=1)
+        wall = side.u_bar + jump[:, None] * side.m
+        return np.where(side.rows[:, None], wall, velocity[:n_own])
     return np.where(side.rows[:, None], side.u_bar, velocity[:n_own])
 
 

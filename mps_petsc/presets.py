@@ -53,6 +53,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.dummy_pressure": False,
         "scheme.surface_gradient": "fit",
         "scheme.wall_normal_velocity": "none",
+        "scheme.wall_divergence": "fluid_mean",
         "scheme.row_sum_min": 0.0,
     },
     "lsmps": {
@@ -71,6 +72,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.dummy_pressure": True,
         "scheme.surface_gradient": "first_order",
         "scheme.wall_normal_velocity": "full",
+        "scheme.wall_divergence": "fluid_mean",
         "scheme.row_sum_min": 0.25,
         "solver.ksp_type": "gmres",
         "solver.pc_type": "hypre",
@@ -96,6 +98,10 @@ def scheme_keys() -> dict:
         # none: P_w = Σ ω_j [P_j + ρ g·(x_w − x_j)]; approach / full: plus (ρ/Δt) v_j m·(x_w − x_j),
         # v_j = (u*_j − u_w − Δt g)·m, min(v_j, 0) for approach (extrapolated only; module lsmps_walls)
         "wall_normal_velocity": Leaf("str", "none", choices=("none", "approach", "full")),
+        # the velocity the source's ∇·u* reads at a fluid-side wall row: fluid_mean, ū* (the
+        # fluid's w-weighted mean); normal: ū* with its normal part replaced by the wall's,
+        # (u_w + Δt g)·m (module lsmps_walls, divergence_velocity; wall_condition != ppe)
+        "wall_divergence": Leaf("str", "fluid_mean", choices=("fluid_mean", "normal")),
         # η: a least-squares PPE row with Σ_j c_ij < η Σ_j c^MPS_ij takes the original MPS row
         # (lsmps.positive_rows; 0: off; needs scheme.laplacian: lsmps)
         "row_sum_min": Leaf("float", 0.0, non_negative),
@@ -186,6 +192,9 @@ def check(case: dict, src: str) -> None:
     if s["wall_normal_velocity"] != "none" and s["wall_condition"] != "extrapolated":
         raise CaseError(src, "scheme.wall_normal_velocity", f"needs scheme.wall_condition: extrapolated, "
                         f"not {s['wall_condition']}")
+    if s["wall_divergence"] != "fluid_mean" and s["wall_condition"] == "ppe":
+        raise CaseError(src, "scheme.wall_divergence", "needs scheme.wall_condition: extrapolated or neumann, "
+                        "not ppe")
     if s["row_sum_min"] > 0 and s["laplacian"] != "lsmps":
         raise CaseError(src, "scheme.row_sum_min", f"bounds the least-squares Laplacian's rows; "
                         f"it needs scheme.laplacian: lsmps, not {s['laplacian']}")

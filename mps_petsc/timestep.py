@@ -340,7 +340,8 @@ def _wall_side(sim, st: StepState, ppe_pairs: Pairs) -> None:
     ps = sim.particles
     with phase("mps:pnd"):
         st.wall_side = lsmps_walls.fluid_side(ppe_pairs, st.kind, ps["velocity"], sim.scheme.dummy_pressure)
-        ps[DIV_VELOCITY] = lsmps_walls.divergence_velocity(st.wall_side, ps["velocity"], st.n_own)
+        ps[DIV_VELOCITY] = lsmps_walls.divergence_velocity(st.wall_side, ps["velocity"], st.n_own,
+                                                           sim.scheme.wall_divergence, sim.physics.gravity, sim.dt)
 
 
 def _lattice_n0(sim, ratio: float) -> float:

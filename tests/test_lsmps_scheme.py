@@ -92,6 +92,7 @@ def test_original_preset_is_the_default_scheme(tmp_path):
     (["scheme.preset=lsmps", "particles.radius_ratio=2.5"], "particles.radius_ratio"),
     (["scheme.preset=lsmps", "solver.ksp_type=cg"], "solver.ksp_type"),  # not symmetric
     (["scheme.preset=lsmp"], "scheme.preset"),
+    (["scheme.wall_divergence=normal"], "scheme.wall_divergence"),  # the thesis's wall rows have no ū*
 ])
 def test_refusals_are_one_line(overrides, key):
     with pytest.raises(CaseError) as err:
@@ -113,6 +114,27 @@ def test_cli_refuses_cg_for_the_lsmps_ppe_in_one_line(tmp_path):
 # --------------------------------------------------------------------------------------
 # 2. The non-symmetric PPE
 # --------------------------------------------------------------------------------------
+def test_wall_divergence_normal_takes_the_walls_normal_velocity():
+    """scheme.wall_divergence: normal gives a wall row ū* with its normal part replaced
+    by (u_w + Δt g)·m (lsmps_walls.divergence_velocity): a floor under fluid at rest
+    after the prediction (ū* = Δt g) reads ū* unchanged, so the hydrostatic part is
+    not imposed twice; a body face moving at U = 1 into the fluid, whose mean there
+    moves at 0.6 with 0.2 along the face, reads (1, 0.2); fluid rows keep their u*."""
+    from mps_petsc.lsmps_walls import FluidSide, divergence_velocity
+
+    g, dt = np.array([0.0, -9.81]), 1e-3
+    rows = np.array([True, True, False])
+    m = np.array([[0.0, 1.0], [1.0, 0.0], [0.0, 0.0]])  # floor (normal up), face (normal +x), fluid
+    u_bar = np.array([[0.0, -9.81e-3], [0.6, 0.2], [0.0, 0.0]])
+    velocity = np.array([[0.0, 0.0], [1.0, 0.0], [0.3, -0.1]])  # the floor's, the body's, a fluid u*
+    side = FluidSide(rows, m, u_bar)
+    floor = divergence_velocity(side, velocity, 3, "normal", (0.0, 0.0), dt)
+    assert floor[1] == pytest.approx([1.0, 0.2]) and floor[2] == pytest.approx([0.3, -0.1])
+    at_rest = divergence_velocity(side, velocity, 3, "normal", g, dt)
+    assert at_rest[0] == pytest.approx(u_bar[0], abs=1e-15)  # round-off of 9.81e-3
+    assert (divergence_velocity(side, velocity, 3) == np.where(rows[:, None], u_bar, velocity)).all()
+
+
 def test_nonsymmetric_ppe_solves_a_manufactured_problem():
     """A 24×24 lattice perturbed by ±0.2 l0, r_e = 3.1 l0, least-squares rows; the
     outer three rings Dirichlet (P = 0, columns eliminated). P_exact = x² + y² − c
