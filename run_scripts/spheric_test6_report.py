@@ -7,7 +7,10 @@ Usage::
 Per run (its diagnostics.csv, run.json and case): particles, steps, wall seconds, ranks;
 the mean C_D over the case's window [average_from, average_to] in total, pressure and
 viscous parts (run.json mean_cd, mean_cd_pressure, mean_cd_viscous) and the total's
-difference from the reference plateau 1.87; the start-up peak (largest C_D for
+difference from the reference plateau 1.87, with the total's 95 % interval from 8
+batch means of 0.5 time units (mps_petsc.statistics.batch_means; the shedding period
+at Re = 100, about 7, is longer than the window, so the batches carry the particle
+pressure noise and the plateau's slow drift, not whole shedding cycles); the start-up peak (largest C_D for
 t ≤ 1) raw and after the moving average over 0.1 time units (the notes' stated
 smoothing, mps_petsc.post.plot.moving_average), with its time. The peak is sought
 over t ≤ 1 (the reference's start-up peak is at 0.56; later isolated spikes of the
@@ -28,6 +31,7 @@ import numpy as np
 
 import mps_petsc
 from mps_petsc.post import plot
+from mps_petsc.statistics import batch_means
 
 REF = plot.CD_REFERENCES["spheric_test6_re100"]
 SMOOTH = 0.1  # time units: the notes' suggested moving average
@@ -40,12 +44,15 @@ def figures(run) -> dict:
     sm = plot.moving_average(t, cd, SMOOTH)
     i, j = np.argmax(np.where(start, cd, -np.inf)), np.argmax(np.where(start, sm, -np.inf))
     mean = s.get("mean_cd")
+    lo, hi = case["diagnostics"]["drag"]["average_from"], case["diagnostics"]["drag"].get("average_to")
+    window = (t >= lo) & (t <= (hi if hi is not None else np.inf))
+    half = batch_means(t[window], cd[window], 8)["half_width_95"] if window.sum() >= 16 else None
     return {
         "run": run.outdir.name, "l0": case["particles"]["spacing"],
         "D/l0": 1.0 / case["particles"]["spacing"], "particles": s.get("n_particles"),
         "ranks": s.get("ranks"), "steps": s.get("steps"), "wall_s": s.get("wall_s"), "status": s.get("status"),
         "mean_cd": mean, "mean_cd_p": s.get("mean_cd_pressure"), "mean_cd_v": s.get("mean_cd_viscous"),
-        "diff": None if mean is None else mean - REF["mean"],
+        "diff": None if mean is None else mean - REF["mean"], "half": half,
         "peak_raw": cd[i], "t_peak_raw": t[i], "peak_avg": sm[j], "t_peak_avg": t[j],
     }
 
@@ -65,13 +72,13 @@ def main(argv=None) -> int:
     if out:
         out.mkdir(parents=True, exist_ok=True)
     print("| run | D/l0 | particles | ranks | steps | wall s | mean C_D 3–7 | pressure | viscous | − 1.87 "
-          "| peak raw (t) | peak, 0.1-average (t) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| ± 95 % | peak raw (t) | peak, 0.1-average (t) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in runs:
         f = figures(r)
         print(f"| {f['run']} | {f['D/l0']:.0f} | {fmt(f['particles'])} | {fmt(f['ranks'])} | {fmt(f['steps'])} "
               f"| {fmt(f['wall_s'], '{:.0f}')} | {fmt(f['mean_cd'])} | {fmt(f['mean_cd_p'])} | {fmt(f['mean_cd_v'])} "
-              f"| {fmt(f['diff'], '{:+.3f}')} | {f['peak_raw']:.2f} ({f['t_peak_raw']:.3f}) "
+              f"| {fmt(f['diff'], '{:+.3f}')} | {fmt(f['half'])} | {f['peak_raw']:.2f} ({f['t_peak_raw']:.3f}) "
               f"| {f['peak_avg']:.2f} ({f['t_peak_avg']:.3f}) |")
         plot.plot_cd(r, (out or r.outdir) / (f"cd_{f['run']}.png" if out else "cd.png"), reference=REF,
                      smooth=SMOOTH)
