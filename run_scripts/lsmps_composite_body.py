@@ -17,7 +17,10 @@ and solves it twice with scipy:
 For each: u^{k+1} = u* − (Δt/ρ) G P in the fluid; the mean u_x of the first, second and
 third fluid rows in front of the square's front face; the largest miss of that
 identity over the fluid rows (0 to round-off for the composite; what the step's own
-projection leaves); and the ring's pressure drag C_D,p (module forces' surface pressure). The
+projection leaves); and the ring's pressure drag C_D,p (module forces' surface pressure). Then the blends
+(1 − α)(−D Ŵ G) + α A in the fluid rows for α in BLENDS: the compact rows' share damps
+the particle-scale mode that the composite does not see, at the price of a miss α
+times the compact rows' difference from the composite. The
 closed box has no Dirichlet row: b is projected onto each matrix's range with its
 left null vector, as the solver does (mps_petsc.ppe), and λ = |Δb|/|b| printed.
 
@@ -42,6 +45,7 @@ from mps_petsc.particles import BODY, FLUID  # noqa: E402
 from mps_petsc.simulation import Simulation  # noqa: E402
 
 CASE = Path(__file__).resolve().parents[1] / "cases" / "spheric_test6_re100.yaml"
+BLENDS = (0.05, 0.2, 0.5)  # α of the blended rows (printed after the two above)
 
 
 def main(argv):
@@ -173,6 +177,8 @@ def main(argv):
           f"entries per row: step {cap['A'].nnz / cap['A'].shape[0]:.1f}, composite {A2.nnz / A2.shape[0]:.1f}")
     solve(A, "step")
     solve(A2, "composite")
+    for alpha in BLENDS:  # fluid rows (1 − α)(−D Ŵ G) + α (the step's): the compact rows damp
+        solve((1 - alpha) * A2 + alpha * sp.csr_matrix(cap["A"]), f"blend {alpha:g}")  # wall rows agree
 
 
 if __name__ == "__main__":
