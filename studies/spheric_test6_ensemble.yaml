@@ -8,6 +8,8 @@
 # Two groups side by side on the 2 cores (about 15 min):
 #   python -m mps_petsc.study studies/spheric_test6_ensemble.yaml --group coarse &
 #   python -m mps_petsc.study studies/spheric_test6_ensemble.yaml --group fine
+#   python -m mps_petsc.study studies/spheric_test6_ensemble.yaml --group dt   # D/l0 = 10 at
+#     D/l0 = 20's Δt (0.0074, the Courant limit there) and at 0.005: spacing and Δt apart
 #   python -m mps_petsc.study studies/spheric_test6_ensemble.yaml --report
 name: spheric_test6_ensemble
 output: out/studies/spheric_test6_ensemble
@@ -29,3 +31,8 @@ groups:
     cases:
       - {case: cases/spheric_test6_re100.yaml, name: D20}
     variants: {original: []}
+  - name: dt
+    ranks: [1]
+    cases:
+      - {case: cases/spheric_test6_re100.yaml, name: D10, overrides: [particles.spacing=0.1]}
+    variants: {dt0074: [time.dt=0.0074], dt005: [time.dt=0.005]}
