@@ -160,8 +160,10 @@ def divergence_velocity(side: FluidSide, velocity: np.ndarray, n_own: int, mode:
     ``normal`` and no term the face pressure is smooth (ring 0.14, rows 0.15, 0.17) and
     the same mean goes from 2.84 to 2.32. Neither is the reference's drag (1.87 over
     3–7, start-up peak 8.9): with ``normal`` the first fluid row in front of the face
-    moves at 0.77 U (1.00 U under the original scheme), the push of the body reaching
-    the fluid through the fit's spread-out divergence of the jump."""
+    moves at 0.77 U (1.00 U under the original scheme): the step's projection, whose
+    least-squares Laplacian is not the product of this divergence and the gradient,
+    leaves 62–92 % of the divergence beside the body in place (one step rebuilt with
+    scipy, run_scripts/lsmps_composite_body.py)."""
     if mode == "normal":
         reference = velocity[:n_own] + dt * np.asarray(gravity, dtype=np.float64)
         jump = ((reference - side.u_bar) * side.m).sum(axis=1)
