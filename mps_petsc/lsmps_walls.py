@@ -153,7 +153,7 @@ def divergence_velocity(side: FluidSide, velocity: np.ndarray, n_own: int, mode:
     in SPH (Adami et al. 2012), instead of through the extrapolated pressure.
     Measured on SPHERIC Test 6 at D/l0 = 10 (docs/results/spheric_test6.md): with
     ``wall_normal_velocity: full`` the ring and the first fluid row form a
-    checkerboard (P 1.05 and 0.02 at the front face, the second row 0.62 at t = 2.5)
+    checkerboard (P 1.39 and −0.14 at the front face, the second row 0.57 at t = 2.5)
     and the mean C_D over t = 1.5–3 rises from 4.26 to 5.88 when Δt is halved, because
     the term asks every fluid neighbour within the fit, whose velocity differs from the
     body's by the flow's own gradient, to reach the body's velocity in one step; with
