@@ -38,7 +38,7 @@ import scipy.sparse as sp  # noqa: E402
 import scipy.sparse.linalg as spl  # noqa: E402
 from petsc4py import PETSc  # noqa: E402
 
-from mps_petsc import forces, lsmps, lsmps_walls, timestep  # noqa: E402
+from mps_petsc import forces, lsmps, timestep  # noqa: E402
 from mps_petsc.config import load_case  # noqa: E402
 from mps_petsc.parallel import world  # noqa: E402
 from mps_petsc.particles import BODY, FLUID  # noqa: E402
@@ -55,7 +55,6 @@ def main(argv):
                                  "output.every=100"] + overrides)
     cap = {}
     assemble = timestep._assemble
-    sim_box = {}
 
     def keep(sim, st, pairs):
         system = assemble(sim, st, pairs)
@@ -69,7 +68,6 @@ def main(argv):
 
     timestep._assemble = keep
     sim = Simulation(case, world(), PETSc.COMM_WORLD)
-    sim_box["sim"] = sim
     while sim.step_index < steps:
         sim.step()
     pp, kind, row, dt = cap["pairs"], cap["kind"], cap["row"], cap["dt"]
