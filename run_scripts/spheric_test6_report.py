@@ -8,7 +8,7 @@ Per run (its diagnostics.csv, run.json and case): particles, steps, wall seconds
 the mean C_D over the case's window [average_from, average_to] in total, pressure and
 viscous parts (run.json mean_cd, mean_cd_pressure, mean_cd_viscous) and the total's
 difference from the reference plateau 1.87, with the total's 95 % interval from 8
-batch means of 0.5 time units (mps_petsc.statistics.batch_means; the shedding period
+batch means of 0.5 time units (mps_petsc.post.analysis.drag_mean; the shedding period
 at Re = 100, about 7, is longer than the window, so the batches carry the particle
 pressure noise and the plateau's slow drift, not whole shedding cycles); the start-up peak (largest C_D for
 t ≤ 1) raw and after the moving average over 0.1 time units (the notes' stated
@@ -30,8 +30,7 @@ from pathlib import Path
 import numpy as np
 
 import mps_petsc
-from mps_petsc.post import plot
-from mps_petsc.statistics import batch_means
+from mps_petsc.post import analysis, plot
 
 REF = plot.CD_REFERENCES["spheric_test6_re100"]
 SMOOTH = 0.1  # time units: the notes' suggested moving average
@@ -44,9 +43,10 @@ def figures(run) -> dict:
     sm = plot.moving_average(t, cd, SMOOTH)
     i, j = np.argmax(np.where(start, cd, -np.inf)), np.argmax(np.where(start, sm, -np.inf))
     mean = s.get("mean_cd")
-    lo, hi = case["diagnostics"]["drag"]["average_from"], case["diagnostics"]["drag"].get("average_to")
-    window = (t >= lo) & (t <= (hi if hi is not None else np.inf))
-    half = batch_means(t[window], cd[window], 8)["half_width_95"] if window.sum() >= 16 else None
+    try:  # over run.json's cd_window, as mean_cd
+        half = analysis.drag_mean(run, batches=8).half_width_95
+    except ValueError:  # too few samples for 8 batches (a run that stopped early)
+        half = None
     return {
         "run": run.outdir.name, "l0": case["particles"]["spacing"],
         "D/l0": 1.0 / case["particles"]["spacing"], "particles": s.get("n_particles"),

@@ -128,8 +128,8 @@ def test_wall_divergence_normal_takes_the_walls_normal_velocity():
     u_bar = np.array([[0.0, -9.81e-3], [0.6, 0.2], [0.0, 0.0]])
     velocity = np.array([[0.0, 0.0], [1.0, 0.0], [0.3, -0.1]])  # the floor's, the body's, a fluid u*
     side = FluidSide(rows, m, u_bar)
-    floor = divergence_velocity(side, velocity, 3, "normal", (0.0, 0.0), dt)
-    assert floor[1] == pytest.approx([1.0, 0.2]) and floor[2] == pytest.approx([0.3, -0.1])
+    no_gravity = divergence_velocity(side, velocity, 3, "normal", (0.0, 0.0), dt)
+    assert no_gravity[1] == pytest.approx([1.0, 0.2]) and no_gravity[2] == pytest.approx([0.3, -0.1])
     at_rest = divergence_velocity(side, velocity, 3, "normal", g, dt)
     assert at_rest[0] == pytest.approx(u_bar[0], abs=1e-15)  # round-off of 9.81e-3
     assert (divergence_velocity(side, velocity, 3) == np.where(rows[:, None], u_bar, velocity)).all()
