@@ -16,7 +16,7 @@ import sys
 import h5py
 import numpy as np
 
-from . import __version__
+from . import __version__, threads
 from .config import dump_case
 from .events import phase
 from .times import stored_time
@@ -253,6 +253,8 @@ class RunSummary:
                 "wall_s": self.clock(), "ranks": self.ranks, "n_particles": n,
                 "case": self.case["name"], "version": __version__, "petsc_options": self.petsc_options,
                 "peak_rss_mb": rss,
+                # threads of the loaded OpenBLAS per rank (module threads; null: none loaded)
+                "blas_threads": threads.openblas_threads(),
                 # shapes moved onto the lattice of the run's spacing (module snap); [] if none
                 "geometry_adjusted": self.case.get("geometry_adjusted", [])}
         if sim is not None:  # PPE blocks with no Dirichlet row pinned (module ppe_blocks), every step counted

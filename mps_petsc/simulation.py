@@ -10,7 +10,7 @@ import time as _time
 
 import numpy as np
 
-from . import geometry, initial, operators
+from . import geometry, initial, operators, threads
 from .boundaries import make_boundaries
 from .decomposition import Slabs, migrate
 from .ppe import PressureSolver
@@ -29,6 +29,7 @@ class Simulation:
         """``restart``: a :class:`mps_petsc.checkpoint.Checkpoint` to continue from
         instead of generating the particles."""
         self.case, self.comm = case, comm
+        threads.limit_loaded()  # one BLAS thread per rank where numpy came in before this package
         p = case["particles"]
         self.ref = operators.Reference.from_lattice(p["spacing"], p["radius_ratio"], p["lattice"])
         # What the step reads of the case, resolved once (module model).
