@@ -40,6 +40,14 @@ def mpirun_command(ranks: int, *, sigkill_timeout: float | None = None, quiet: b
     - ``--oversubscribe`` and ``--mca mpi_yield_when_idle 1``: more ranks than cores
       is allowed, and a waiting rank gives its core back instead of busy-polling
       (4 ranks on 2 cores, 100 steps: 2 s with it, > 100 s without, measured);
+    - ``--bind-to none``: Open MPI 4.1 binds each of up to two ranks to a core, and a
+      rank pinned to a core that another process also wants cannot move to the free
+      one. Measured on the 2-core machine with one 1-rank run beside a 2-rank one
+      (the dam break, 100 steps): 39.2 s bound, 3.7 s unbound; on the idle machine
+      no difference beyond the noise (300 steps at 12 mm 2.67 / 2.16 s bound,
+      2.32 / 2.31 s unbound; 20 steps at 1e5 4.41 / 4.40 s against 4.26 / 4.00 s).
+      Unbound, OpenBLAS sees every core again; mps_petsc.threads keeps it at one
+      thread per rank;
     - ``-q`` (``quiet``): no Open MPI banner lines in the run's output;
     - ``--allow-run-as-root`` when the caller is root (containers);
     - ``--mca odls_base_sigkill_timeout S`` when ``sigkill_timeout`` is given: on
@@ -59,7 +67,7 @@ def mpirun_command(ranks: int, *, sigkill_timeout: float | None = None, quiet: b
     cmd = [exe, "-n", str(int(ranks))]
     if quiet:
         cmd.append("-q")
-    cmd += ["--oversubscribe", "--mca", "mpi_yield_when_idle", "1"]
+    cmd += ["--oversubscribe", "--mca", "mpi_yield_when_idle", "1", "--bind-to", "none"]
     if sigkill_timeout is not None:
         cmd += ["--mca", "odls_base_sigkill_timeout", f"{sigkill_timeout:g}"]
     if hasattr(os, "geteuid") and os.geteuid() == 0:

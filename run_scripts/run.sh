@@ -24,7 +24,8 @@ NP="${NP:-2}"
 # The mpirun line comes from mps_petsc.launch (one function for every script): Debian's
 # Open MPI binary, -q, --oversubscribe with mpi_yield_when_idle (more ranks than cores,
 # and idle ranks yield the core instead of busy-polling: 4 ranks on 2 cores ran 50x
-# slower without it, measured), --allow-run-as-root as root.
+# slower without it, measured), --bind-to none (a rank pinned to a core another process
+# wants cannot move: 10x slower beside another run, measured), --allow-run-as-root as root.
 # odls_base_sigkill_timeout: on SIGINT/SIGTERM, Open MPI 4.1.4's mpirun sends the ranks
 # SIGCONT, waits this long, sends SIGTERM, waits this long again, then SIGKILL, and exits 1
 # itself (measured; default 1 s). 10 s leaves the ranks time to finish the step and write
