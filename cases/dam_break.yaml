@@ -4,7 +4,14 @@
 name: dam_break
 physics:   {density: 1000.0, viscosity: 1.0e-6, gravity: [0.0, -9.81]}
 particles: {spacing: 0.012, radius_ratio: 2.1}
-time:      {end: 1.0, dt: 1.0e-3, cfl: null}
+# Δt: at most the thesis's 1e-3 s, and adaptive at Courant number 0.15 (v_max Δt / l0).
+# At the fixed 1e-3 s (Courant up to ~0.3 after the impact) whether the run lives past
+# the far wall's impact is decided by round-off: measured 2026-12-23, 8 runs with a
+# 1e-6 l0 jitter (particles.jitter, seeds 1-8), 5 reached 1 s and 3 stopped between
+# 0.875 and 0.998 s (a pressure spike where the returning wave meets fluid, Courant
+# check), and the unjittered run on 2 ranks stopped at 0.901 s. With cfl 0.15: 8 of 8
+# and the 2-rank run reach 1 s (about 1520 steps instead of 1000); cfl 0.2: 7 of 8.
+time:      {end: 1.0, dt: 1.0e-3, cfl: 0.15}
 scheme:
   gradient: original
   laplacian: original

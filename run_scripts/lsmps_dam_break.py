@@ -4,7 +4,7 @@
     python run_scripts/lsmps_dam_break.py --run OUTDIR   # the runs (1 rank, one at a time), then the table
     python run_scripts/lsmps_dam_break.py OUTDIR         # the table from runs already there
 
-Runs (cases/dam_break.yaml, time.dt = 1e-3 s at l0 = 12 mm and 5e-4 s at 6 mm, the same
+Runs (cases/dam_break.yaml, time.dt = 1e-3 s at l0 = 12 mm and 5e-4 s at 6 mm, fixed (time.cfl=null), the same
 Courant number): the preset (``scheme.preset=lsmps``) to the case's end, 1 s, and the
 case as shipped (original MPS) to 0.6 s (past the reference's end, 0.33 s, and past the impact for the wall pressure).
 
@@ -42,7 +42,7 @@ RUNS = {  # name: (spacing, dt, end, overrides)
 def run_all(outdir: str) -> None:
     for name, (l0, dt, end, extra) in RUNS.items():
         cmd = [sys.executable, "-m", "mps_petsc", "cases/dam_break.yaml", *extra, f"particles.spacing={l0}",
-               f"time.dt={dt}", f"time.end={end}", "output.every=0.01", f"output.dir={os.path.join(outdir, name)}"]
+               f"time.dt={dt}", "time.cfl=null", f"time.end={end}", "output.every=0.01", f"output.dir={os.path.join(outdir, name)}"]
         print(" ".join(cmd[1:]), flush=True)
         subprocess.run(cmd, check=False, stdout=subprocess.DEVNULL)
 

@@ -44,7 +44,7 @@ def load(name):
 
 def dam(dt, end, scheme=None, **physics):
     c = load("dam_break.yaml")
-    c["time"].update(dt=dt, end=end)
+    c["time"].update(dt=dt, end=end, cfl=None)  # the Δt under test, not an adaptive one
     c["scheme"].update(scheme or {})
     c["physics"].update(physics)
     c["output"]["every"] = end / 4

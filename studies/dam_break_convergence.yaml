@@ -14,7 +14,8 @@ cases:
   - cases/dam_break.yaml
   - {case: cases/dam_break.yaml, name: dam_break_l0_006, overrides: [particles.spacing=0.006, time.dt=5.0e-4]}
   - {case: cases/dam_break.yaml, name: dam_break_l0_003, overrides: [particles.spacing=0.003, time.dt=2.5e-4]}
-overrides: [diagnostics.progress_seconds=60]
+# time.cfl=null: fixed Δt, as the results file was measured (the case is adaptive since 2026-12-23).
+overrides: [diagnostics.progress_seconds=60, time.cfl=null]
 variants:
   original: []
   hl_renormalised: [scheme.laplacian=high_order_renormalised]

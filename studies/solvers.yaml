@@ -25,6 +25,9 @@ ranks: [1, 2]
 metric: front_rms
 groups:
   - name: short
-    overrides: [time.end=0.05]
+    overrides: [time.end=0.05, time.cfl=null]
     metric: none               # the front has met one experimental point by then
   - name: full
+    # time.cfl=null: fixed Δt = 1e-3 s, as docs/results/solvers.md was measured (the case
+    # is adaptive since 2026-12-23).
+    overrides: [time.cfl=null]

@@ -4,7 +4,8 @@
 
 Runs ``cases/dam_break.yaml`` (the Martin & Moyce column, a = 0.216 m, tank 4a) with
 ``scheme.preset=<scheme>``, ``particles.spacing=DX``, Δt = 1e-3 s · DX / 0.012 m (the
-shipped case's Courant number at every spacing), to ``--end`` with a snapshot every
+Courant number of the thesis's Δt at every spacing, fixed: time.cfl=null, as
+the benchmark was measured; the shipped case is adaptive since 2026-12-23), to ``--end`` with a snapshot every
 0.005 s, on N ranks (``python -m mps_petsc.launch N`` gives the mpirun line; one rank runs
 without mpirun). The wall time ``wall_s``
 is the run's own clock (run.json: set-up, steps, output; the interpreter's start-up
@@ -52,7 +53,7 @@ def main(argv=None):
         launch = subprocess.run([sys.executable, "-m", "mps_petsc.launch", str(a.ranks)], cwd=ROOT,
                                 capture_output=True, text=True, check=True).stdout.split()
     cmd = [*launch, sys.executable, "-m", "mps_petsc", "cases/dam_break.yaml", f"scheme.preset={a.scheme}",
-           f"particles.spacing={a.dx:g}", f"time.dt={dt:.6g}", f"time.end={a.end:g}", "output.every=0.005",
+           f"particles.spacing={a.dx:g}", f"time.dt={dt:.6g}", "time.cfl=null", f"time.end={a.end:g}", "output.every=0.005",
            "diagnostics.progress_seconds=60", f"output.dir={run_dir}", *a.extra]
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     t0 = time.perf_counter()
