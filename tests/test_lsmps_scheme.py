@@ -356,11 +356,17 @@ def test_dam_break_with_the_preset(tmp_path):
     - the front moving and inside the tank, 1 < Z = x/a < 4: a front left at the
       column's face or past the far wall is a broken run. Its accuracy is not bounded
       here: with this preset it lags the interFoam front (Z = 3.587 at 0.3 s against
-      3.860, measured; docs/results/lsmps_dam_break.md)."""
+      3.860, measured; docs/results/lsmps_dam_break.md).
+
+    At the fixed Δt = 1e-3 s the preset was measured with (time.cfl=null). Under the
+    case's adaptive Δt (Courant 0.15, smaller steps after 0.087 s) the preset stops at
+    0.292 s on the velocity check (measured, 2026-12-23): it is Δt-sensitive, as on
+    SPHERIC Test 6 (docs/lsmps.md)."""
     from mps_petsc import load
 
     out = tmp_path / "dam"
-    proc = run_program([DAM, "scheme.preset=lsmps", "time.end=0.3", "output.every=0.1", f"output.dir={out}"],
+    proc = run_program([DAM, "scheme.preset=lsmps", "time.end=0.3", "time.cfl=null", "output.every=0.1",
+                        f"output.dir={out}"],
                        timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     run = load(out)

@@ -341,9 +341,11 @@ def test_restart_with_inflow_and_outflow(n, m, tmp_path):
 def test_too_large_dt_is_caught_with_a_named_reason(tmp_path):
     """The dam break at Δt = 0.02 s (20× the thesis's): the checks stop it with exit 3,
     run.json names the quantity and the step, and the last good state is a finite
-    snapshot before the failure."""
+    snapshot before the failure. Fixed Δt (time.cfl=null): the case's adaptive Δt would
+    shrink the step and the run would finish (measured: 1 s in 1473 steps)."""
     out = tmp_path / "out"
-    proc = run_program([CASES / "dam_break.yaml", f"output.dir={out}", "time.dt=0.02"], timeout=120)
+    proc = run_program([CASES / "dam_break.yaml", f"output.dir={out}", "time.dt=0.02", "time.cfl=null"],
+                       timeout=120)
     assert proc.returncode == 3, describe(proc)
     info = json.load(open(out / "run.json"))
     assert info["status"] == "failed" and info["failure"]["quantity"], info
