@@ -6,7 +6,7 @@ solver runs one MPI rank per core, so a rank's BLAS threads compete with the oth
 ranks (and with any other run on the machine) and a dot product waits for a thread
 that is not scheduled. Measured here (1e5-particle dam break, 20 steps, 1 rank, with
 two other 1-rank runs on the 2 cores): PETSc's VecTDot took 2.2 ms a call with the
-default threads and 0.04 ms with one; the pressure solve 4.06 → 2.73 s. MPI codes
+default threads and 0.04 ms with one; KSPSolve 4.06 → 2.73 s. MPI codes
 are meant to run single-threaded BLAS (PETSc's installation notes say the same).
 
 A user's own setting wins: nothing changes where ``OPENBLAS_NUM_THREADS`` (or
