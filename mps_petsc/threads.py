@@ -1,13 +1,13 @@
 """One thread per rank for the BLAS that PETSc and numpy call.
 
 Debian's PETSc and numpy link OpenBLAS built with pthreads, which by default starts
-one thread per core for every vector operation above a few thousand entries. This
+one thread per core it may run on for large vector operations. This
 solver runs one MPI rank per core, so a rank's BLAS threads compete with the other
 ranks (and with any other run on the machine) and a dot product waits for a thread
 that is not scheduled. Measured here (1e5-particle dam break, 20 steps, 1 rank, with
 two other 1-rank runs on the 2 cores): PETSc's VecTDot took 2.2 ms a call with the
-default threads and 0.04 ms with one; KSPSolve 4.06 → 2.73 s. MPI codes
-are meant to run single-threaded BLAS (PETSc's installation notes say the same).
+default threads and 0.04 ms with one; KSPSolve 4.06 → 2.73 s. One rank per core
+wants one BLAS thread per rank.
 
 A user's own setting wins: nothing changes where ``OPENBLAS_NUM_THREADS`` (or
 ``OMP_NUM_THREADS``, which OpenBLAS also reads) is set in the environment.
