@@ -34,12 +34,20 @@ def limit_before_import() -> None:
         os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
 
-def _loaded_libraries() -> list[str]:
+def _loaded(symbol: str):
+    """``symbol`` of every loaded library that exports it (OpenBLAS's own calls; the
+    libraries are read from /proc/self/maps, so on another OS there are none and the
+    environment variable is all there is)."""
     try:
         with open("/proc/self/maps") as maps:
-            return sorted({line.split()[-1] for line in maps if "blas" in line.lower() and "/" in line})
-    except OSError:  # not Linux: the environment variable is all there is
-        return []
+            paths = sorted({line.split()[-1] for line in maps if "blas" in line.lower() and "/" in line})
+    except OSError:
+        return
+    for path in paths:
+        try:
+            yield getattr(ctypes.CDLL(path), symbol)
+        except (OSError, AttributeError):
+            continue
 
 
 def limit_loaded() -> int:
@@ -49,11 +57,7 @@ def limit_loaded() -> int:
     if os.environ.get("OPENBLAS_NUM_THREADS") != "1" and user_has_chosen():
         return 0
     done = 0
-    for path in _loaded_libraries():
-        try:
-            setter = ctypes.CDLL(path).openblas_set_num_threads
-        except (OSError, AttributeError):
-            continue
+    for setter in _loaded("openblas_set_num_threads"):
         setter.argtypes, setter.restype = [ctypes.c_int], None
         setter(1)
         done += 1
@@ -62,11 +66,7 @@ def limit_loaded() -> int:
 
 def openblas_threads() -> int | None:
     """The thread count of the loaded OpenBLAS (None where there is none)."""
-    for path in _loaded_libraries():
-        try:
-            getter = ctypes.CDLL(path).openblas_get_num_threads
-        except (OSError, AttributeError):
-            continue
+    for getter in _loaded("openblas_get_num_threads"):
         getter.restype = ctypes.c_int
         return int(getter())
     return None
