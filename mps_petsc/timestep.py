@@ -507,10 +507,12 @@ def _collide(sim, st: StepState) -> None:
 
 def _shift(sim, st: StepState, ppe_pairs: Pairs) -> None:
     """Particle shifting (module shifting): δr = −D∇C at the fluid, the surface
-    normal part removed, u corrected by (δr·∇)u with the least-squares fit."""
+    normal part removed, u corrected by (δr·∇)u with the least-squares fit: over
+    3.1 l0, or over the pair list's r_e where that is shorter (the original scheme's
+    2.1 l0 still holds about 12 lattice neighbours for the fit's 5 terms)."""
     ps = sim.particles
     with phase("mps:correction"):
-        fit = lsmps.fit_for(ppe_pairs, sim.ref)
+        fit = lsmps.fit_for(ppe_pairs, sim.ref, radius=min(lsmps.RADIUS_RATIO * sim.ref.l0, sim.ref.re))
         surface = ps["free_surface"][: st.n_own]
         shifting.shift(ps, fit, st.take("grad_c"), st.fluid, surface, sim.dt, sim.ref.l0, sim.scheme.shifting)
 

@@ -10,6 +10,10 @@
 #   python -m mps_petsc.study studies/spheric_test6_ensemble.yaml --group fine
 #   python -m mps_petsc.study studies/spheric_test6_ensemble.yaml --group dt   # D/l0 = 10 at
 #     D/l0 = 20's Δt (0.0074, the Courant limit there) and at 0.005: spacing and Δt apart
+#   python -m mps_petsc.study studies/spheric_test6_ensemble.yaml --group courant_fine &   # D/l0 = 15, 30
+#   python -m mps_petsc.study studies/spheric_test6_ensemble.yaml --group courant_finest   # and 20
+#     at Δt = 0.1 l0/U, D/l0 = 10's Courant number: spacing and Δt refined together, as the
+#     original source's 1/Δt² density term asks of a convergence study
 #   python -m mps_petsc.study studies/spheric_test6_ensemble.yaml --report
 name: spheric_test6_ensemble
 output: out/studies/spheric_test6_ensemble
@@ -36,3 +40,14 @@ groups:
     cases:
       - {case: cases/spheric_test6_re100.yaml, name: D10, overrides: [particles.spacing=0.1]}
     variants: {dt0074: [time.dt=0.0074], dt005: [time.dt=0.005]}
+  - name: courant_fine
+    ranks: [1]
+    cases:
+      - {case: cases/spheric_test6_re100.yaml, name: D15, overrides: [particles.spacing=0.06666666666666667, time.dt=0.006666666666666667]}
+      - {case: cases/spheric_test6_re100.yaml, name: D30, overrides: [particles.spacing=0.03333333333333333, time.dt=0.003333333333333333]}
+    variants: {c01: []}
+  - name: courant_finest
+    ranks: [1]
+    cases:
+      - {case: cases/spheric_test6_re100.yaml, name: D20}
+    variants: {c01: [time.dt=0.005]}

@@ -239,6 +239,54 @@ def test_shifting_displacement():
     assert not none.any()
 
 
+def test_shifting_fit_over_the_original_schemes_reach_is_exact_for_quadratics():
+    """Shifting corrects u by (δr·∇)u with the 5-term fit; under the original scheme
+    the pair list reaches only r_e = 2.1 l0, so the fit is taken over r_e (module
+    timestep, _shift). On a lattice perturbed by ±0.2 l0 the fit over 2.1 l0 still
+    has 8+ neighbours for its 5 terms in the interior and gives the gradient of a
+    quadratic to round-off (1e-9 against O(1) values: the moment matrices' condition
+    at this radius is ~1e4 larger than at 3.1 l0)."""
+    l0 = 0.01
+    ref = ops.Reference.from_lattice(l0, 2.1)
+    pos, idx = square_lattice(14, l0, 0.2, 3)
+    pairs = PairList(pos, len(pos), 1.05 * ref.re).at(pos, ref.re)
+    with pytest.raises(CaseError):  # the default 3.1 l0 is out of this list's reach
+        lsmps.fit_for(pairs, ref)
+    fit = lsmps.fit_for(pairs, ref, radius=ref.re)
+    x, y = pos[:, 0] / l0, pos[:, 1] / l0
+    grad = fit.gradient(x * x - 3.0 * x * y + 0.5 * y * y + 2.0 * x)
+    exact = np.stack([2 * x - 3 * y + 2.0, -3 * x + y], axis=1) / l0
+    inner = np.all((idx >= 3) & (idx <= 10), axis=1)
+    assert np.abs(l0 * (grad[inner] - exact[inner])).max() < 1e-9
+
+
+def test_shifting_runs_with_the_original_scheme(tmp_path):
+    """`scheme.shifting.enabled=true` beside the original operators (r_e = 2.1 l0):
+    SPHERIC Test 6 at D/l0 = 10 for 20 steps runs, and the fluid moves differently
+    from the same run without shifting (the shift is applied: by 20 steps the square's
+    start-up has made |u| > 0 and ∇C ≠ 0 beside it), by no more than the cap of
+    0.1 l0 per step times the steps."""
+    from mps_petsc import load
+
+    case = CASES / "spheric_test6_re100.yaml"
+    outs = {}
+    for on in (False, True):
+        out = tmp_path / f"shift_{on}"
+        proc = run_program([case, "particles.spacing=0.1", "time.max_steps=20", "output.every=0.2",
+                            f"scheme.shifting.enabled={str(on).lower()}", f"output.dir={out}"], timeout=300)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        outs[on] = load(out).snapshot(-1)
+    a, b = outs[False], outs[True]
+    order_a, order_b = np.argsort(a["id"]), np.argsort(b["id"])
+    moved = np.hypot(*(a["position"][order_a] - b["position"][order_b]).T)
+    # The runs are the same program but for the shift: 1e-9 m is far above round-off in
+    # positions of order 1 m, far below the shift the run makes (measured: 3.0e-6 m by step 20, the
+    # square still slow at t = 0.2).
+    print("largest position difference with shifting (m):", moved.max())
+    assert moved.max() > 1e-9
+    assert moved.max() < 20 * 0.1 * 0.1  # at most the cap per step
+
+
 # --------------------------------------------------------------------------------------
 # 4. Taylor–Green (cases/taylor_green.yaml)
 # --------------------------------------------------------------------------------------
