@@ -163,6 +163,16 @@ class PressureSolver:
         ksp.setFromOptions()
         for name in added:  # the next, possibly non-singular, step reads the database afresh
             opts.delValue(name)
+        if singular and ksp.getType() == PETSc.KSP.Type.CG and not opts.hasName(self.prefix + "ksp_norm_type"):
+            # CG's default test reads the preconditioned residual, and on a singular
+            # system BoomerAMG's output carries a floor of noise that the null-space
+            # projection does not remove. Measured (SPHERIC Test 6, D/l0 = 20,
+            # Δt = 0.005, seed 3, step 764): the true residual fell to 3e-10 of ||b||
+            # by iteration 9 while the preconditioned one stalled near 1e-7 of its
+            # start, until CG stopped with DIVERGED_INDEFINITE_PC at iteration 14
+            # (2 of 5 runs of that study). The test on ||b − Ax|| is the equation's
+            # own residual, and costs one norm per iteration.
+            ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
         # The previous pressure is the guess; a direct solve (preonly) takes none, and
         # PETSc refuses preonly with a nonzero guess.
         ksp.setInitialGuessNonzero(ksp.getType() != PETSc.KSP.Type.PREONLY)

@@ -229,3 +229,38 @@ def test_min_neighbours_is_off_by_default(tmp_path):
     for bad in ("1.0", "-0.1"):
         with pytest.raises(CaseError):
             load_case(str(case), [f"scheme.free_surface.min_neighbours={bad}"])
+
+
+def test_singular_cg_tests_the_true_residual():
+    """A closed block (no Dirichlet row: the constant null space) is solved by CG with
+    the convergence test on ||b − Ax||, not on the preconditioned residual (module ppe,
+    _new_ksp: on such systems BoomerAMG's output keeps a noise floor that stopped CG
+    with DIVERGED_INDEFINITE_PC while the true residual was 3e-10 of ||b||). The
+    answer meets that test: ||b̃ − A p|| ≤ rtol ||b̃|| (b̃ the source with its mean
+    removed, the system's range), to round-off. A system with a Dirichlet row keeps
+    PETSc's default (preconditioned) norm, and a norm type given as a flag wins."""
+    closed, _ = arrangement(detached=False)
+    n = len(closed)
+    source = np.random.default_rng(5).uniform(0.5, 1.5, n)
+    _, system = build(closed, np.zeros(n, bool), source)
+    A = system.to_scipy()
+    b = system.rhs - system.rhs.mean()
+    solver = PressureSolver(PETSc.COMM_WORLD, {"ksp_rtol": 1e-8})
+    p = solver.solve(system, np.zeros(n))
+    assert solver.last_reason > 0
+    assert solver.ksp.getNormType() == PETSc.KSP.NormType.UNPRECONDITIONED
+    assert np.linalg.norm(b - A @ p) <= 1e-8 * np.linalg.norm(b) * (1 + 1e-6)
+
+    pos, top = arrangement(detached=False)
+    _, open_system = build(pos, top, source)
+    solver.solve(open_system, np.zeros(n))
+    assert solver.ksp.getNormType() == PETSc.KSP.NormType.PRECONDITIONED
+
+    PETSc.Options().setValue("ppe_ksp_norm_type", "preconditioned")
+    try:
+        _, system = build(closed, np.zeros(n, bool), source)  # (a solve releases its rows)
+        flagged = PressureSolver(PETSc.COMM_WORLD, {"ksp_rtol": 1e-8})
+        flagged.solve(system, np.zeros(n))
+        assert flagged.ksp.getNormType() == PETSc.KSP.NormType.PRECONDITIONED
+    finally:
+        PETSc.Options().delValue("ppe_ksp_norm_type")
