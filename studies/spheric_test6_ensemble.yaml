@@ -14,6 +14,9 @@
 #   python -m mps_petsc.study studies/spheric_test6_ensemble.yaml --group courant_finest   # and 20
 #     at Δt = 0.1 l0/U, D/l0 = 10's Courant number: spacing and Δt refined together, as the
 #     original source's 1/Δt² density term asks of a convergence study
+#   python -m mps_petsc.study studies/spheric_test6_ensemble.yaml --group shift &   # the shipped case
+#   python -m mps_petsc.study studies/spheric_test6_ensemble.yaml --group shift_finest   # with
+#     particle shifting (scheme.shifting.enabled) at D/l0 = 10, 15, 20 and 30
 #   python -m mps_petsc.study studies/spheric_test6_ensemble.yaml --report
 name: spheric_test6_ensemble
 output: out/studies/spheric_test6_ensemble
@@ -51,3 +54,15 @@ groups:
     cases:
       - {case: cases/spheric_test6_re100.yaml, name: D20}
     variants: {c01: [time.dt=0.005]}
+  - name: shift
+    ranks: [1]
+    cases:
+      - {case: cases/spheric_test6_re100.yaml, name: D10, overrides: [particles.spacing=0.1]}
+      - {case: cases/spheric_test6_re100.yaml, name: D15, overrides: [particles.spacing=0.06666666666666667]}
+      - {case: cases/spheric_test6_re100.yaml, name: D20}
+    variants: {shifting: [scheme.shifting.enabled=true]}
+  - name: shift_finest
+    ranks: [1]
+    cases:
+      - {case: cases/spheric_test6_re100.yaml, name: D30, overrides: [particles.spacing=0.03333333333333333]}
+    variants: {shifting: [scheme.shifting.enabled=true]}
