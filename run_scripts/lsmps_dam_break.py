@@ -1,12 +1,14 @@
 """The dam break with the least-squares preset against the grid solver's front
 (docs/results/lsmps_dam_break.md).
 
-    python run_scripts/lsmps_dam_break.py --run OUTDIR   # the runs (1 rank, one at a time), then the table
+    python run_scripts/lsmps_dam_break.py --run OUTDIR [NAME ...]   # the runs (1 rank, one at a time;
+                                                                    # all, or the named ones), then the table
     python run_scripts/lsmps_dam_break.py OUTDIR         # the table from runs already there
 
 Runs (cases/dam_break.yaml, time.dt = 1e-3 s at l0 = 12 mm and 5e-4 s at 6 mm, fixed (time.cfl=null), the same
-Courant number): the preset (``scheme.preset=lsmps``) to the case's end, 1 s, and the
-case as shipped (original MPS) to 0.6 s (past the reference's end, 0.33 s, and past the impact for the wall pressure).
+Courant number; 2.5e-4 s at 3 mm): the preset (``scheme.preset=lsmps``) to the case's end, 1 s, the
+case as shipped (original MPS) to 0.6 s (past the reference's end, 0.33 s, and past the impact for the
+wall pressure), and the shipped case with particle shifting (``scheme.shifting.enabled=true``) to 0.6 s.
 
 Columns: how far the run got; the front's RMS of Z = x/a against the interFoam front of
 /work/shared/reference (its α = 0.5 and α = 0.1 levels, the model's Z interpolated at
@@ -36,11 +38,17 @@ RUNS = {  # name: (spacing, dt, end, overrides)
     "lsmps_6": (0.006, 5e-4, 1.0, ["scheme.preset=lsmps"]),
     "original_12": (0.012, 1e-3, 0.6, []),
     "original_6": (0.006, 5e-4, 0.6, []),
+    "original_3": (0.003, 2.5e-4, 0.6, []),
+    "shifted_12": (0.012, 1e-3, 0.6, ["scheme.shifting.enabled=true"]),
+    "shifted_6": (0.006, 5e-4, 0.6, ["scheme.shifting.enabled=true"]),
+    "shifted_3": (0.003, 2.5e-4, 0.6, ["scheme.shifting.enabled=true"]),
 }
 
 
-def run_all(outdir: str) -> None:
+def run_all(outdir: str, names=()) -> None:
     for name, (l0, dt, end, extra) in RUNS.items():
+        if names and name not in names:
+            continue
         cmd = [sys.executable, "-m", "mps_petsc", "cases/dam_break.yaml", *extra, f"particles.spacing={l0}",
                f"time.dt={dt}", "time.cfl=null", f"time.end={end}", "output.every=0.01", f"output.dir={os.path.join(outdir, name)}"]
         print(" ".join(cmd[1:]), flush=True)
@@ -102,6 +110,6 @@ def report(outdir: str) -> None:
 if __name__ == "__main__":
     args = sys.argv[1:]
     if args and args[0] == "--run":
-        run_all(args[1])
+        run_all(args[1], args[2:])
         args = args[1:]
     report(args[0])
