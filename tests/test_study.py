@@ -441,3 +441,22 @@ groups:
     assert p.returncode == 0 and "0 of 2 runs" in p.stdout and rows() == ["a", "b"]
     p = _run([sys.executable, "-m", "mps_petsc.study", path, "--group", "c"], ROOT, 60)
     assert p.returncode == 2 and "--group: no group named c" in p.stderr
+
+
+def test_report_files_replaced_whole_with_two_writers(tmp_path):
+    """mps_petsc.study.atomic: two processes rewriting the same report file (two study
+    groups side by side, as the study docs suggest) each put a whole file in place and
+    neither fails (a shared scratch name made one die with FileNotFoundError); no
+    scratch file is left behind."""
+    import subprocess
+    import sys
+
+    target = tmp_path / "ensemble.md"
+    script = ("import sys; from pathlib import Path; from mps_petsc.study.atomic import write_atomically\n"
+              "for k in range(300):\n"
+              "    write_atomically(Path(sys.argv[1]), lambda p: p.write_text(sys.argv[2] * 2000))\n")
+    procs = [subprocess.Popen([sys.executable, "-c", script, str(target), tag]) for tag in "ab"]
+    assert [p.wait(timeout=120) for p in procs] == [0, 0]
+    text = target.read_text()
+    assert text in ("a" * 2000, "b" * 2000)
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["ensemble.md"]

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import re
 from collections import Counter, defaultdict
 from pathlib import Path
@@ -42,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CaseError
+from .atomic import write_atomically
 
 KEYS = ("members", "jitter", "seed", "ksp_rtol")
 NAN = float("nan")
@@ -206,14 +206,16 @@ def write(study, runs) -> dict:
     out = study.output
     paths = {"ensemble_csv": out / "ensemble.csv", "ensemble_md": out / "ensemble.md",
              "ensemble_png": out / "ensemble_cd.png"}
-    tmp = paths["ensemble_csv"].with_suffix(".csv.tmp")
-    with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=CSV_COLUMNS)
-        w.writeheader()
-        for c in summary:
-            w.writerow(_csv_row(c))
-    os.replace(tmp, paths["ensemble_csv"])
-    paths["ensemble_md"].write_text("\n".join(markdown(study, runs, summary)))
+    def write_csv(scratch):
+        with open(scratch, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=CSV_COLUMNS)
+            w.writeheader()
+            for c in summary:
+                w.writerow(_csv_row(c))
+
+    write_atomically(paths["ensemble_csv"], write_csv)
+    text = "\n".join(markdown(study, runs, summary))
+    write_atomically(paths["ensemble_md"], lambda scratch: scratch.write_text(text))
     plot(paths["ensemble_png"], runs)
     return paths
 
@@ -279,7 +281,5 @@ def plot(path: Path, runs) -> None:
         ax.set_ylabel("C_d")
         ax.grid(True, lw=0.4, alpha=0.5)
     fig.tight_layout()
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=120)
+    write_atomically(path, lambda scratch: fig.savefig(scratch, dpi=120))
     plt.close(fig)
-    os.replace(tmp, path)

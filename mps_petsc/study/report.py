@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..post.results import ResultsError, load
+from .atomic import write_atomically
 from .ensemble import describe as describe_ensemble
 from .ensemble import member_columns
 from .ensemble import write as write_ensembles
@@ -186,13 +187,14 @@ def _f(v, fmt):
 
 
 def write_csv(path: Path, rows) -> None:
-    tmp = path.with_suffix(".csv.tmp")
-    with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
-        w.writeheader()
-        for row in rows:
-            w.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()})
-    os.replace(tmp, path)
+    def write(scratch):
+        with open(scratch, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
+            w.writeheader()
+            for row in rows:
+                w.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()})
+
+    write_atomically(path, write)
 
 
 def _md_cell(text) -> str:
@@ -280,7 +282,8 @@ def write_markdown(path: Path, study, runs) -> None:
               f"diagnostics.csv `ksp_iterations` over its rows after step 0.", ""]
     for g in study.groups:
         lines += group_markdown(study, g, runs)
-    path.write_text("\n".join(lines))
+    text = "\n".join(lines)
+    write_atomically(path, lambda scratch: scratch.write_text(text))
 
 
 def _varying(group):
@@ -340,10 +343,8 @@ def plot_error_vs_time(path: Path, study, runs) -> None:
         ax.set_title(f"{where}: {g.metric} against wall time\n({key})", fontsize=9)
         ax.grid(True, which="both", lw=0.4, alpha=0.5)
     fig.tight_layout()
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=130)
+    write_atomically(path, lambda scratch: fig.savefig(scratch, dpi=130))
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 def finish(study, runs) -> dict:
