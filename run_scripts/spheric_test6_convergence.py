@@ -34,8 +34,9 @@ PATHS = {  # label: the (group, variant) cells that make it, by case name D<D/l0
 BLOWN_UP = 50.0  # |C_D| over the last 0.1 time units (module docstring)
 
 
-def member_mean(outdir: Path) -> float | None:
-    """run.json mean_cd of a member that reached its end in one piece, else None."""
+def member_mean(outdir: Path) -> tuple | None:
+    """run.json (mean_cd, mean_cd_pressure, mean_cd_viscous) of a member that reached its
+    end in one piece, else None."""
     try:
         summary = json.loads((outdir / "run.json").read_text())
         with open(outdir / "diagnostics.csv") as fh:
@@ -46,24 +47,29 @@ def member_mean(outdir: Path) -> float | None:
         return None
     t_end = float(rows[-1]["time"])
     tail = [abs(float(r["cd"])) for r in rows if float(r["time"]) >= t_end - 0.1]
-    return None if max(tail) >= BLOWN_UP else float(summary["mean_cd"])
+    if max(tail) >= BLOWN_UP:
+        return None
+    return tuple(float(summary[k]) for k in ("mean_cd", "mean_cd_pressure", "mean_cd_viscous"))
 
 
 def points(runs: Path, members):
-    """(D/l0, mean, half-width, n, planned) for the cells of one path, by D/l0."""
+    """(D/l0, mean, half-width, n, planned, pressure part, viscous part) for the cells of
+    one path, by D/l0."""
     out = []
     for m in members:
         for case_dir in sorted((runs / m[0]).glob(f"{m[2] if len(m) > 2 else 'D*'}__{m[1]}__case__np1__m00")):
             case = case_dir.name.split("__")[0]
             dirs = sorted(case_dir.parent.glob(f"{case}__{m[1]}__case__np1__m*"))
-            means = [v for v in (member_mean(d) for d in dirs) if v is not None]
-            if not means:
+            parts = [v for v in (member_mean(d) for d in dirs) if v is not None]
+            if not parts:
                 continue
+            means = [v[0] for v in parts]
             n = len(means)
             mean = sum(means) / n
             sd = math.sqrt(sum((v - mean) ** 2 for v in means) / (n - 1)) if n > 1 else math.nan
             half = T95[n - 1] * sd / math.sqrt(n) if n > 1 else math.nan
-            out.append((int(case[1:]), mean, half, n, len(dirs)))
+            out.append((int(case[1:]), mean, half, n, len(dirs), sum(v[1] for v in parts) / n,
+                        sum(v[2] for v in parts) / n))
     return sorted(out)
 
 
@@ -80,13 +86,14 @@ def main() -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    print("| path | D/l0 | members at t = 7 (of those run) | mean C_D 3–7 | ± 95 % | − 1.87 |")
-    print("|---|---|---|---|---|---|")
+    print("| path | D/l0 | members at t = 7 (of those run) | mean C_D 3–7 | ± 95 % | pressure | viscous | − 1.87 |")
+    print("|---|---|---|---|---|---|---|---|")
     for k, (label, members) in enumerate(PATHS.items()):
         pts = points(runs, members)
-        for d, mean, half, n, planned in pts:
+        for d, mean, half, n, planned, cd_p, cd_v in pts:
             bar = "–" if math.isnan(half) else f"{half:.3f}"
-            print(f"| {label} | {d} | {n} of {planned} | {mean:.3f} | {bar} | {100 * (mean / REFERENCE - 1):+.1f} % |")
+            print(f"| {label} | {d} | {n} of {planned} | {mean:.3f} | {bar} | {cd_p:.3f} | {cd_v:.3f} | "
+                  f"{100 * (mean / REFERENCE - 1):+.1f} % |")
         if pts:
             x = [p[0] * (1 + 0.015 * (k - 1)) for p in pts]  # a small offset keeps the bars apart
             ax.errorbar(x, [p[1] for p in pts], yerr=[0 if math.isnan(p[2]) else p[2] for p in pts],
