@@ -8,7 +8,9 @@
 # the square nears the end wall). Reference at Re = 100: start-up peak ~8.9 near t = 0.56,
 # mean C_D over 3-7 ~1.87 (pressure ~1.69, viscous ~0.18).
 # Spacing D/l0 = 20 (l0 = 0.05, ~20 000 particles); finer: particles.spacing=0.025 (the
-# time step follows the Courant and viscous limits, time.cfl).
+# time step follows the Courant and viscous limits, time.cfl). At D/l0 = 30 and 40 these
+# settings stop in the start-up (t ~ 1.4, a void behind the square); with
+# scheme.shifting.enabled=true they run to the end (docs/results/spheric_test6.md).
 name: spheric_test6_re100
 physics: {density: 1.0, viscosity: 0.01, gravity: [0.0, 0.0]}
 particles: {spacing: 0.05, radius_ratio: 2.1}
