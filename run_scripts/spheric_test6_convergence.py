@@ -22,7 +22,8 @@ import json
 import math
 from pathlib import Path
 
-T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571}  # Student's t, 97.5 % quantile, by n − 1
+from mps_petsc.statistics import t975
+
 REFERENCE = 1.87
 PATHS = {  # label: the (group, variant) cells that make it, by case name D<D/l0>
     "shipped case (Δt ≤ 0.01, Courant 0.2)": [("coarse", "original"), ("fine", "original")],
@@ -67,7 +68,7 @@ def points(runs: Path, members):
             n = len(means)
             mean = sum(means) / n
             sd = math.sqrt(sum((v - mean) ** 2 for v in means) / (n - 1)) if n > 1 else math.nan
-            half = T95[n - 1] * sd / math.sqrt(n) if n > 1 else math.nan
+            half = t975(n - 1) * sd / math.sqrt(n) if n > 1 else math.nan
             out.append((int(case[1:]), mean, half, n, len(dirs), sum(v[1] for v in parts) / n,
                         sum(v[2] for v in parts) / n))
     return sorted(out)
