@@ -151,7 +151,15 @@ def _offset(sim, name) -> np.ndarray | float:
 def _solid_regions(case: dict) -> list:
     """Boxes (lo, hi, shape name) a fluid particle must not enter: the solid between the
     centre lines of the first and the last layer of each solid shape (for a wall box,
-    its four walls)."""
+    its walls), so a fluid particle that touches a face (its centre ½ l0 outside the
+    outer particles, where the collision model acts at 0.5 l0) is not inside.
+
+    The top of an open wall box's walls is a face fluid can land on (splash over the
+    dam break's far wall): its box ends at the top row's centre line, ½ l0 below the
+    wall's top. With the box to the top face instead, a free-surface droplet (P = 0,
+    so no pressure holds it off) falling onto the wall's top counted as inside the
+    moment it touched (docs/results/dam_break.md: 3 of 4 jittered 6 mm runs stopped
+    at 0.78–0.82 s so)."""
     l0, ratio = case["particles"]["spacing"], case["particles"]["radius_ratio"]
     half = 0.5 * l0
     boxes = []
@@ -161,12 +169,13 @@ def _solid_regions(case: dict) -> list:
             boxes.append((lo + half, hi - half, s.get("name")))
         elif s["type"] == "wall_box":
             olo, ohi = geometry.outer_box(s, l0, ratio)
-            ilo, ihi = np.array(s["min"]), np.array(s["max"])
-            top = ohi[1] if s["open_top"] else ihi[1] + half
+            olo, ohi = olo + half, ohi - half  # the outermost particles' centre lines
+            ilo, ihi = np.array(s["min"]) - half, np.array(s["max"]) + half  # the first layer's
+            top = ohi[1] if s["open_top"] else ihi[1]
             name = s.get("name")
-            boxes.append((np.array([olo[0], olo[1]]), np.array([ilo[0] - half, top]), name))  # left wall
-            boxes.append((np.array([ihi[0] + half, olo[1]]), np.array([ohi[0], top]), name))  # right wall
-            boxes.append((np.array([olo[0], olo[1]]), np.array([ohi[0], ilo[1] - half]), name))  # floor
+            boxes.append((np.array([olo[0], olo[1]]), np.array([ilo[0], top]), name))  # left wall
+            boxes.append((np.array([ihi[0], olo[1]]), np.array([ohi[0], top]), name))  # right wall
+            boxes.append((np.array([olo[0], olo[1]]), np.array([ohi[0], ilo[1]]), name))  # floor
             if not s["open_top"]:
-                boxes.append((np.array([olo[0], ihi[1] + half]), np.array([ohi[0], ohi[1]]), name))
+                boxes.append((np.array([olo[0], ihi[1]]), np.array([ohi[0], ohi[1]]), name))
     return boxes
