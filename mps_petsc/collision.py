@@ -13,6 +13,18 @@ the fluid particle takes all of it:
     Δu_i = −(1 + e) m_j/(m_i + m_j) v_n e_ij,  m_j/(m_i+m_j) = ½ (fluid j) or 1 (solid j)
 
 and the position moves by Δt Δu_i with it. Enabled by ``scheme.collision`` (null = off).
+
+``solid_distance`` (default: ``distance``) is the distance against wall, dummy and body
+particles. At 0.5 l0 the gaps of a solid lattice (spacing l0) are exactly wide enough
+to let a particle through: a free-surface droplet (P = 0, so no pressure holds it off)
+that lands between two particles of a wall's top row sinks into the wall between
+their columns, the pair normals turning horizontal as it goes (the dam break at 6 mm,
+docs/results/dam_break.md). With a larger distance d the two pairs' normals still have
+a vertical part when the collision starts, at height h = √(d² − l0²/4) above the row:
+the two impulses take 2(1 + e)(h/d)² of the fall speed, all of it when
+d ≥ (l0/2)/√(1 − 1/(2(1 + e))), 0.655 l0 for e = 0.2; at 0.7 l0 the droplet is held
+above the row (tests/test_penetration.py: its lowest point 0.48 l0 above the row's
+centres, against through the lattice at 0.5 and 0.6 l0).
 """
 
 from __future__ import annotations
@@ -23,10 +35,16 @@ from .neighbours import Pairs
 from .particles import FLUID
 
 
-def close_pairs(pairs: Pairs, kind: np.ndarray, l0: float, distance: float) -> Pairs:
-    """The pairs a collision can act on: fluid i, r_ij < distance·l0 (a small list,
-    taken early so the full pair list can be freed before the collision runs)."""
-    return pairs.subset((pairs.r < distance * l0) & (kind[pairs.i] == FLUID))
+def close_pairs(pairs: Pairs, kind: np.ndarray, l0: float, distance: float,
+                solid_distance: float | None = None) -> Pairs:
+    """The pairs a collision can act on: fluid i, r_ij < distance·l0, or
+    r_ij < solid_distance·l0 when j is a wall, dummy or body particle (``None``: the
+    same distance); a small list, taken early so the full pair list can be freed
+    before the collision runs."""
+    limit = np.full(len(pairs.r), distance * l0)
+    if solid_distance is not None:
+        limit[kind[pairs.j] != FLUID] = solid_distance * l0
+    return pairs.subset((pairs.r < limit) & (kind[pairs.i] == FLUID))
 
 
 def collide(close: Pairs, velocity: np.ndarray, kind: np.ndarray, restitution: float) -> np.ndarray:

@@ -45,6 +45,8 @@ def _scheme_schema():
         "collision": {
             "distance": Leaf("float", None, open_unit, nullable=True),  # in l0; null = off
             "restitution": Leaf("float", 0.2, lambda v: None if 0 <= v <= 1 else "must lie in [0, 1]"),
+            # in l0, for a fluid particle and a wall, dummy or body particle; null = distance
+            "solid_distance": Leaf("float", None, open_unit, nullable=True),
         },
     }
 

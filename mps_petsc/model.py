@@ -49,6 +49,7 @@ class Scheme:
     gradient_condition: float | None  # no ∇P where n* ≤ this times n0 (eq. 3.7); None: off
     collision_distance: float | None  # in l0; None: no collision model
     restitution: float  # of the collision model
+    collision_solid_distance: float | None  # in l0, fluid–solid pairs; None: collision_distance
     # Issue 16 (scheme.preset: lsmps). The PPE sources' ∇·u*: the least-squares
     # divergence with the least-squares gradient (Tamai & Koshizuka 2014), the MPS
     # divergence (operators.divergence) otherwise.
@@ -85,6 +86,7 @@ class Scheme:
             gradient_condition=s["gradient_condition"],
             collision_distance=s["collision"]["distance"],
             restitution=s["collision"]["restitution"],
+            collision_solid_distance=s["collision"]["solid_distance"],
             divergence=lsmps.divergence if s["gradient"] == "lsmps" else operators.divergence,
             symmetric_laplacian=getattr(operators.LAPLACIANS[s["laplacian"]], "symmetric", True),
             surface_ratio=s["free_surface"]["radius"],

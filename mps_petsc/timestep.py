@@ -290,7 +290,8 @@ def _pnd_at_rstar(sim, st: StepState, pairs_s: Pairs, info: StepInfo) -> Pairs:
         if sim.source.needs_dndt:
             st.dndt_star = ops.pnd_rate(pairs_s, ps["velocity"], ref.re)
         if sim.scheme.collision_distance is not None:
-            st.close = close_pairs(pairs_s, kind, ref.l0, sim.scheme.collision_distance)
+            st.close = close_pairs(pairs_s, kind, ref.l0, sim.scheme.collision_distance,
+                                   sim.scheme.collision_solid_distance)
         info.max_pnd_ratio = float(st.n_star[st.fluid].max() / ref.n0) if st.fluid.any() else 0.0
         if sim.scheme.shifting is not None:  # ∇C over every pair (dummies too), as n*
             st.grad_c = shifting.concentration_gradient(pairs_s, ref.n0, ps.n)
