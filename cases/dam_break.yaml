@@ -29,7 +29,13 @@ scheme:
   free_surface: {beta: 0.97, min_neighbours: 0.5}
   negative_pressure: clamp
   gradient_condition: null
-  collision: {distance: 0.5, restitution: 0.2}
+  # Against wall and dummy particles the collision acts from 0.7 l0: at 0.5 l0 a
+  # splash droplet (P = 0) landing on the far wall's top falls into the wall between
+  # two columns, and at 6 mm 2 of 4 jittered runs stopped so (penetration check,
+  # 0.80-0.85 s); with 0.7 all 4 reach 1 s. From 0.655 l0 the impulses hold it off
+  # (mps_petsc/collision.py). The front is unchanged at 12 mm; at 3 mm, one run each,
+  # 0.038 from the grid solver's against 0.026 (docs/results/dam_break.md).
+  collision: {distance: 0.5, restitution: 0.2, solid_distance: 0.7}
 domain: {min: [-0.1, -0.1], max: [0.964, 0.7]}
 geometry:
   - {type: fluid_block, min: [0.0, 0.0], max: [0.216, 0.432]}
