@@ -54,7 +54,7 @@ def run_all(outdir: str) -> None:
 def report(outdir: str) -> None:
     from mps_petsc import load
 
-    Tr, Z5, _ = ldb.reference_front()
+    reference = ldb.reference_front()
     print("| run | l0 (mm) | solid distance (l0) | seed | reached (s) | status | steps | wall s | RMS Z vs interFoam α=0.5 "
           "| far wall P at 0.016 m (Pa, n) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -64,11 +64,7 @@ def report(outdir: str) -> None:
             continue
         run = load(path)
         summary = json.load(open(os.path.join(path, "run.json")))
-        d = run.diagnostics
-        t, xf = np.asarray(d["time"]), np.asarray(d["front_x"])
-        T, Z = t * math.sqrt(2 * ldb.G / ldb.A), xf / ldb.A
-        keep = Tr <= min(3.15, T[-1])
-        rms = float(np.sqrt(np.mean((np.interp(Tr[keep], T, Z) - Z5[keep]) ** 2)))
+        t, _, Z, rms, _ = ldb.front_against_reference(run, reference)
         hit = np.nonzero(Z >= 3.95)[0]
         p_mean, p_std, n = ldb.wall_pressure(run, l0, t[hit[0]]) if len(hit) else (math.nan, math.nan, 0)
         fail = summary.get("failure") or {}

@@ -60,6 +60,21 @@ def reference_front():
     return data["T"], data["Z"], data["Z_alpha01"]
 
 
+def front_against_reference(run, reference=None):
+    """The run's front (t, x_front, Z = x/a) and its RMS of Z against the interFoam
+    front's α = 0.5 and α = 0.1 levels, the model's Z interpolated at the reference's
+    times T <= 3.15 (and <= the run's end)."""
+    Tr, Z5, Z1 = reference if reference is not None else reference_front()
+    d = run.diagnostics
+    t, xf = np.asarray(d["time"]), np.asarray(d["front_x"])
+    T, Z = t * math.sqrt(2 * G / A), xf / A
+    keep = Tr <= min(3.15, T[-1])
+    zm = np.interp(Tr[keep], T, Z)
+    rms5 = float(np.sqrt(np.mean((zm - Z5[keep]) ** 2)))
+    rms1 = float(np.sqrt(np.mean((zm - Z1[keep]) ** 2)))
+    return t, xf, Z, rms5, rms1
+
+
 def wall_pressure(run, l0: float, t_impact: float):
     """Mean and std of the far wall's first-layer pressure at y = 0.016 m (module docstring)."""
     values = []
@@ -80,7 +95,7 @@ def report(outdir: str) -> None:
     from mps_petsc import load
     from mps_petsc.post.plot import front_error
 
-    Tr, Z5, Z1 = reference_front()
+    reference = reference_front()
     print("| run | l0 (mm) | Δt (s) | reached (s) | status | RMS Z vs interFoam α=0.5 | α=0.1 | "
           "RMS Z vs Martin & Moyce (raw / T−0.175) | far wall P at 0.016 m: mean ± std (Pa, n) |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -90,13 +105,7 @@ def report(outdir: str) -> None:
             continue
         run = load(path)
         summary = json.load(open(os.path.join(path, "run.json")))
-        d = run.diagnostics
-        t, xf = np.asarray(d["time"]), np.asarray(d["front_x"])
-        T, Z = t * math.sqrt(2 * G / A), xf / A
-        keep = (Tr <= min(3.15, T[-1]))
-        zm = np.interp(Tr[keep], T, Z)
-        rms5 = float(np.sqrt(np.mean((zm - Z5[keep]) ** 2)))
-        rms1 = float(np.sqrt(np.mean((zm - Z1[keep]) ** 2)))
+        t, xf, Z, rms5, rms1 = front_against_reference(run, reference)
         mm_raw = front_error(t, xf, A, [0.0, -G])
         mm_sh = front_error(t, xf, A, [0.0, -G], shift=0.175)
         hit = np.nonzero(Z >= 3.95)[0]
