@@ -41,9 +41,10 @@ def close_pairs(pairs: Pairs, kind: np.ndarray, l0: float, distance: float,
     r_ij < solid_distance·l0 when j is a wall, dummy or body particle (``None``: the
     same distance); a small list, taken early so the full pair list can be freed
     before the collision runs."""
-    limit = np.full(len(pairs.r), distance * l0)
-    if solid_distance is not None:
-        limit[kind[pairs.j] != FLUID] = solid_distance * l0
+    if solid_distance is None:
+        limit = distance * l0
+    else:  # a per-pair limit only where it differs
+        limit = np.where(kind[pairs.j] == FLUID, distance * l0, solid_distance * l0)
     return pairs.subset((pairs.r < limit) & (kind[pairs.i] == FLUID))
 
 
