@@ -101,6 +101,7 @@ def schema():
             "drag": Leaf("dict", None, nullable=True),  # {body, velocity, length, average_from}
             "surface_profile": Leaf("dict", None, nullable=True),  # {times, x_min, x_max, bin}
             "momentum_balance": Leaf("dict", None, nullable=True),  # {upstream_x, downstream_x, strip}
+            "pressure_probes": Leaf("dict", None, nullable=True),  # {name: {at, radius, kind}}
             "progress_seconds": Leaf("float", 5.0, positive),
         },
         "output": {

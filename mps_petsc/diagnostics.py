@@ -18,7 +18,7 @@ from .schema import Leaf, non_negative, positive, resolve_params
 from .events import phase
 from .momentum_balance import MomentumBalance
 from .times import stored_time
-from .particles import FLUID
+from .particles import BODY, FLUID, WALL
 
 BASE_COLUMNS = ("step", "time", "dt", "ksp_iterations", "ksp_reason", "wall_s", "n_fluid", "pinned_blocks")
 
@@ -228,9 +228,60 @@ class SurfaceProfile:
         self.done = int(state["done"])
 
 
+class PressureProbes:
+    """Pressure at named points, a column ``p_<name>`` (Pa) each diagnostics step.
+
+    Rule: the mean of P^{k+1} over the pressure-carrying particles (fluid and wall
+    layer; dummies carry none) of the probe's ``kind`` (``any``, ``fluid`` or
+    ``wall``) whose centres lie within ``radius`` (m; null: l0) of ``at``; NaN when
+    there is none (a dry probe). Equal weights: the probe reads the particles the PPE
+    solved for, it does not interpolate. A wall probe at a wall's first-layer centre
+    line with radius 0.75 l0 reads the one or two first-layer particles at that height
+    (the far-wall pressure of issue 16, run_scripts/dam_break_solid_collision.py).
+
+    ``diagnostics.pressure_probes: {far_wall_016: {at: [0.867, 0.016], kind: wall,
+    radius: 0.0045}}``"""
+
+    SCHEMA = {"at": Leaf("vec2", None), "radius": Leaf("float", None, positive, nullable=True),
+              "kind": Leaf("str", "any", choices=("any", "fluid", "wall"))}
+    KINDS = {"any": (FLUID, WALL, BODY), "fluid": (FLUID,), "wall": (WALL, BODY)}
+
+    def __init__(self, case):
+        l0 = case["particles"]["spacing"]
+        probes = case["diagnostics"]["pressure_probes"]
+        self.names = list(probes)
+        self.columns = tuple(f"p_{n}" for n in self.names)
+        self.at = np.array([probes[n]["at"] for n in self.names], dtype=float)
+        self.radius = np.array([probes[n]["radius"] or l0 for n in self.names])
+        self.kinds = [self.KINDS[probes[n]["kind"]] for n in self.names]
+
+    @classmethod
+    def check(cls, params, case, src):
+        if not isinstance(params, dict) or not params:
+            raise CaseError(src, "diagnostics.pressure_probes", "expected a mapping of probe names to {at, radius, kind}")
+        out = {}
+        for name, p in params.items():
+            if not isinstance(name, str) or not name.isidentifier():
+                raise CaseError(src, f"diagnostics.pressure_probes.{name}",
+                                "a probe's name must be a word of letters, digits and _ (it names the column p_<name>)")
+            out[name] = resolve_params(cls.SCHEMA, p, src, f"diagnostics.pressure_probes.{name}")
+        return out
+
+    def values(self, sim) -> dict:
+        ps = sim.particles
+        x, kind, p = ps.owned("position"), ps.owned("kind"), ps.owned("pressure")
+        sums = np.zeros((2, len(self.names)))
+        for k in range(len(self.names)):  # a few probes, each one array pass
+            near = np.isin(kind, self.kinds[k]) & (((x - self.at[k]) ** 2).sum(axis=1) <= self.radius[k] ** 2)
+            sums[:, k] = p[near].sum(), near.sum()
+        total, count = sim.comm.sum(sums)
+        mean = np.where(count > 0, total / np.maximum(count, 1), np.nan)
+        return {c: float(v) for c, v in zip(self.columns, mean)}
+
+
 # Order matters: momentum_balance reads the body force the step left, as drag does.
 DIAGNOSTICS = {"front_position": FrontPosition, "drag": Drag, "surface_profile": SurfaceProfile,
-               "momentum_balance": MomentumBalance}
+               "momentum_balance": MomentumBalance, "pressure_probes": PressureProbes}
 
 
 def check(case: dict, src: str) -> None:
