@@ -11,7 +11,7 @@ model.Scheme), wall rows extrapolated from the fluid, dummies included
 (``dummy_pressure``, mps_petsc.lsmps_walls), with the fluid's normal velocity
 (``wall_normal_velocity: full``, lsmps_walls), the MPS row where a least-squares PPE
 row's sum is below 0.25 of the MPS row's (``row_sum_min``, lsmps.positive_rows), the
-collision model at 0.5 l0 (mps_petsc.collision; docs/lsmps.md, "The dam break"),
+collision model at 0.5 l0, against walls too (mps_petsc.collision; docs/lsmps.md, "The dam break"),
 Fickian shifting (mps_petsc.shifting), GMRES + BoomerAMG for the non-symmetric PPE
 (mps_petsc.ppe).
 
@@ -66,6 +66,9 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.negative_pressure": "allow",
         "scheme.gradient_condition": None,
         "scheme.collision.distance": 0.5,
+        # the same distance against walls: the preset's dam-break figures were measured so,
+        # and with the shipped case's 0.7 l0 it stops at 0.331 s at 12 mm (pnd collapse)
+        "scheme.collision.solid_distance": None,
         "scheme.free_surface.radius": 2.1,
         "scheme.shifting.enabled": True,
         "scheme.wall_condition": "extrapolated",

@@ -77,6 +77,18 @@ def test_preset_on_the_command_line_replaces_the_files_keys():
     assert s["source_params"]["relaxation_time"] == pytest.approx(10 * case["time"]["dt"])  # τ = 10 Δt
 
 
+def test_preset_keeps_its_collision_against_walls():
+    """cases/dam_break.yaml sets the collision against walls at 0.7 l0 for the original
+    scheme; the preset's figures were measured at its 0.5 l0 for every pair, and with
+    0.7 it stopped at 0.331 s at 12 mm (pnd collapse, measured): on the command line
+    the preset puts its own value (null: the pairs' distance) back."""
+    shipped = load_case(str(DAM), ["output.dir=/tmp/u"])
+    assert shipped["scheme"]["collision"]["solid_distance"] == 0.7
+    case = load_case(str(DAM), ["scheme.preset=lsmps", "output.dir=/tmp/u"])
+    assert case["scheme"]["collision"]["solid_distance"] is None
+    assert case["scheme"]["collision"]["distance"] == 0.5
+
+
 def test_original_preset_is_the_default_scheme(tmp_path):
     """A file that writes no scheme key: with ``preset: original`` (in it or on the
     command line) it resolves to the same case as without."""
