@@ -111,6 +111,10 @@ def set_options(prefix: str, defaults: dict, case_options: dict) -> None:
 # unless the PC is hypre.
 SINGULAR_DEFAULTS = {"pc_hypre_boomeramg_relax_type_coarse": "symmetric-SOR/Jacobi"}
 
+# Krylov methods whose residual test, preconditioned on the right, is the true residual's
+# (and which PETSc runs right-preconditioned); set unless a flag chooses the side.
+RIGHT_PRECONDITIONED = ("gmres", "fgmres", "lgmres", "bcgs")
+
 
 class PressureSolver:
     """One KSP for the whole run, fed a new matrix each step (the pattern changes)."""
@@ -173,6 +177,20 @@ class PressureSolver:
             # (2 of 5 runs of that study). The test on ||b − Ax|| is the equation's
             # own residual, and costs one norm per iteration.
             ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
+        if not singular and ksp.getType() in RIGHT_PRECONDITIONED and not opts.hasName(self.prefix + "ksp_pc_side"):
+            # GMRES's default (left preconditioning) tests the preconditioned residual,
+            # and with HMIS + ext+i BoomerAMG on the least-squares PPE that says little
+            # about ||b − Ax||. Measured (the dam break with the lsmps preset, 6 mm,
+            # Δt = 5e-4 s, steps 1-600, -ppe_ksp_monitor_true_residual): at rtol 1e-8 six
+            # solves stopped with a true residual above 1e-7 of ||b||, one at 1.6e-2
+            # (step 458), and the run stopped at 0.373 s (pnd collapse); at 1e-10, or
+            # with Falgout coarsening, it ran past 0.45 s. Right preconditioning makes
+            # the test the true residual's, whatever the preconditioner (the same run:
+            # largest true residual 2.5e-8 of ||b||, 7.20 iterations a solve against
+            # 7.3). Not on a singular system: there, after _make_consistent, right-
+            # preconditioned GMRES broke down (the periodic vortex, DIVERGED_BREAKDOWN
+            # after 60 iterations, measured) where left preconditioning converges.
+            ksp.setPCSide(PETSc.PC.Side.RIGHT)
         # The previous pressure is the guess; a direct solve (preonly) takes none, and
         # PETSc refuses preonly with a nonzero guess.
         ksp.setInitialGuessNonzero(ksp.getType() != PETSc.KSP.Type.PREONLY)

@@ -264,3 +264,37 @@ def test_singular_cg_tests_the_true_residual():
         assert flagged.ksp.getNormType() == PETSc.KSP.NormType.PRECONDITIONED
     finally:
         PETSc.Options().delValue("ppe_ksp_norm_type")
+
+
+def test_gmres_is_right_preconditioned_where_the_system_is_not_singular():
+    """The non-symmetric PPE's GMRES is preconditioned on the right (module ppe,
+    _new_ksp), so its test is on ||b − Ax||: on the left, with HMIS + ext+i BoomerAMG,
+    a solve of the lsmps dam break stopped at a true residual of 1.6e-2 of ||b||
+    (measured). The answer meets the test: ||b − A p|| ≤ rtol ||b|| from a zero guess,
+    to round-off. A singular system keeps the left side (right-preconditioned GMRES
+    broke down there, measured), and a side given as a flag wins."""
+    pos, top = arrangement(detached=False)
+    n = len(pos)
+    source = np.random.default_rng(7).uniform(0.5, 1.5, n)
+    _, system = build(pos, top, source)
+    A, b = system.to_scipy(), system.rhs.copy()
+    solver = PressureSolver(PETSc.COMM_WORLD, {"ksp_rtol": 1e-8}, symmetric=False)
+    p = solver.solve(system, np.zeros(n))
+    assert solver.last_reason > 0
+    assert solver.ksp.getType() == "gmres" and solver.ksp.getPCSide() == PETSc.PC.Side.RIGHT
+    free = ~system.dirichlet_row
+    assert np.linalg.norm((b - A @ p)[free]) <= 1e-8 * np.linalg.norm(b) * (1 + 1e-6)
+
+    closed, _ = arrangement(detached=False)
+    _, singular = build(closed, np.zeros(n, bool), source)
+    solver.solve(singular, np.zeros(n))
+    assert solver.ksp.getPCSide() == PETSc.PC.Side.LEFT
+
+    PETSc.Options().setValue("ppe_ksp_pc_side", "left")
+    try:
+        _, system = build(pos, top, source)
+        flagged = PressureSolver(PETSc.COMM_WORLD, {"ksp_rtol": 1e-8}, symmetric=False)
+        flagged.solve(system, np.zeros(n))
+        assert flagged.ksp.getPCSide() == PETSc.PC.Side.LEFT
+    finally:
+        PETSc.Options().delValue("ppe_ksp_pc_side")
