@@ -205,6 +205,13 @@ def check(case: dict, src: str) -> None:
         raise CaseError(src, "scheme.surface_gradient", f"first_order is the least-squares fit's; "
                         f"it needs scheme.gradient: lsmps, not {s['gradient']}")
     symmetric = getattr(operators.LAPLACIANS[s["laplacian"]], "symmetric", True)
-    if not symmetric and str(case["solver"].get("ksp_type", "")).lower() == "cg":
-        raise CaseError(src, "solver.ksp_type", f"cg needs a symmetric matrix but scheme.laplacian: "
-                        f"{s['laplacian']} is not; use gmres (its default) or bcgs")
+    if str(case["solver"].get("ksp_type", "")).lower() == "cg":
+        if not symmetric:
+            raise CaseError(src, "solver.ksp_type", f"cg needs a symmetric matrix but scheme.laplacian: "
+                            f"{s['laplacian']} is not; use gmres (its default) or bcgs")
+        if s["wall_condition"] != "ppe":
+            # Measured: SPHERIC Test 6 with wall_condition: extrapolated and the case's CG
+            # stopped at the first step with DIVERGED_INDEFINITE_PC.
+            raise CaseError(src, "solver.ksp_type", f"cg needs a symmetric matrix but the wall rows of "
+                            f"scheme.wall_condition: {s['wall_condition']} are not Laplacian rows; "
+                            f"use gmres (the default) or bcgs")

@@ -51,7 +51,7 @@ class Simulation:
         for component in self.boundaries:
             if hasattr(component, "start"):
                 component.start(self)
-        self.ppe = PressureSolver(petsc_comm, case["solver"], symmetric=self.scheme.symmetric_laplacian)
+        self.ppe = PressureSolver(petsc_comm, case["solver"], symmetric=self.scheme.symmetric_ppe)
         self.visc_solver = None
         if case["scheme"]["viscosity"] in operators.IMPLICIT_VISCOSITIES:
             from .viscous import ViscousSolver

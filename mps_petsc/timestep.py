@@ -401,7 +401,7 @@ def _assemble(sim, st: StepState, ppe_pairs: Pairs):
                                                   ps["dirichlet"], ref, sim.physics.density, sim.dt)
     return assemble(ppe_pairs, lap, source, st.carries_p, ps["dirichlet"],
                     ps["ppe_row"], sim.n_rows_global, diagonal=2.0 * ops.DIM / ref.lam,
-                    symmetric=sim.scheme.symmetric_laplacian)
+                    symmetric=sim.scheme.symmetric_ppe)
 
 
 def _source(sim, st: StepState, ppe_pairs: Pairs) -> np.ndarray:

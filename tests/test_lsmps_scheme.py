@@ -103,6 +103,8 @@ def test_original_preset_is_the_default_scheme(tmp_path):
     (["scheme.gradient=lsmps"], "particles.radius_ratio"),  # r_e = 2.1 l0 < the fit's 3.1 l0
     (["scheme.preset=lsmps", "particles.radius_ratio=2.5"], "particles.radius_ratio"),
     (["scheme.preset=lsmps", "solver.ksp_type=cg"], "solver.ksp_type"),  # not symmetric
+    # the original Laplacian, but wall rows extrapolated from the fluid: not symmetric either
+    (["scheme.wall_condition=extrapolated", "particles.radius_ratio=3.1", "solver.ksp_type=cg"], "solver.ksp_type"),
     (["scheme.preset=lsmp"], "scheme.preset"),
     (["scheme.wall_divergence=normal"], "scheme.wall_divergence"),  # the thesis's wall rows have no ū*
 ])
