@@ -237,7 +237,7 @@ class PressureProbes:
     there is none (a dry probe). Equal weights: the probe reads the particles the PPE
     solved for, it does not interpolate. A wall probe at a wall's first-layer centre
     line with radius 0.75 l0 reads the one or two first-layer particles at that height
-    (the far-wall pressure of issue 16, run_scripts/dam_break_solid_collision.py).
+    (the far-wall pressure of issue 16, run_scripts/dam_break_wall_pressure.py).
 
     ``diagnostics.pressure_probes: {far_wall_016: {at: [0.867, 0.016], kind: wall,
     radius: 0.0045}}``"""

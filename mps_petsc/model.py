@@ -55,9 +55,6 @@ class Scheme:
     # divergence (operators.divergence) otherwise.
     divergence: Callable = operators.divergence
     symmetric_laplacian: bool = True  # False: the PPE is assembled and solved as non-symmetric
-    # the PPE's rows as assembled: the Laplacian's, and wall rows that are not Laplacian
-    # rows (scheme.wall_condition extrapolated or neumann) make it non-symmetric
-    symmetric_ppe: bool = True
     surface_ratio: float | None = None  # free-surface pnd radius in l0 (None: r_e)
     shifting: dict | None = None  # scheme.shifting when enabled (module shifting), else None
     wall_condition: str = "ppe"  # ppe | neumann | extrapolated: the wall rows (module lsmps_walls)
@@ -72,6 +69,12 @@ class Scheme:
         """Whether the wall rows are the fluid's (neumann, extrapolated): walls are then
         never free surface, and the source's ∇·u* reads ū* at them (lsmps_walls)."""
         return self.wall_condition != "ppe"
+
+    @property
+    def symmetric_ppe(self) -> bool:
+        """Whether the PPE's rows as assembled are symmetric: the Laplacian's, and wall
+        rows that are not Laplacian rows (the fluid-side wall conditions) break it."""
+        return self.symmetric_laplacian and not self.fluid_side_walls
 
     @classmethod
     def from_case(cls, case: dict) -> "Scheme":
@@ -92,8 +95,6 @@ class Scheme:
             collision_solid_distance=s["collision"]["solid_distance"],
             divergence=lsmps.divergence if s["gradient"] == "lsmps" else operators.divergence,
             symmetric_laplacian=getattr(operators.LAPLACIANS[s["laplacian"]], "symmetric", True),
-            symmetric_ppe=getattr(operators.LAPLACIANS[s["laplacian"]], "symmetric", True)
-            and s["wall_condition"] == "ppe",
             surface_ratio=s["free_surface"]["radius"],
             shifting=dict(s["shifting"]) if s["shifting"]["enabled"] else None,
             wall_condition=s["wall_condition"],
