@@ -56,6 +56,7 @@ class Scheme:
     divergence: Callable = operators.divergence
     symmetric_laplacian: bool = True  # False: the PPE is assembled and solved as non-symmetric
     surface_ratio: float | None = None  # free-surface pnd radius in l0 (None: r_e)
+    surface_centroid: float | None = None  # also surface where the neighbours' centroid is this far (l0)
     shifting: dict | None = None  # scheme.shifting when enabled (module shifting), else None
     wall_condition: str = "ppe"  # ppe | neumann | extrapolated: the wall rows (module lsmps_walls)
     dummy_pressure: bool = False  # dummies carry the wall rows' pressure too (lsmps_walls; lsmps preset)
@@ -96,6 +97,7 @@ class Scheme:
             divergence=lsmps.divergence if s["gradient"] == "lsmps" else operators.divergence,
             symmetric_laplacian=getattr(operators.LAPLACIANS[s["laplacian"]], "symmetric", True),
             surface_ratio=s["free_surface"]["radius"],
+            surface_centroid=s["free_surface"]["centroid"],
             shifting=dict(s["shifting"]) if s["shifting"]["enabled"] else None,
             wall_condition=s["wall_condition"],
             dummy_pressure=s["dummy_pressure"],

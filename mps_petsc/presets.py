@@ -121,8 +121,13 @@ def scheme_keys() -> dict:
 
 def free_surface_keys() -> dict:
     """Keys added to ``scheme.free_surface``: ``radius`` (in l0; null: r_e) of the pnd
-    the surface test n < β n0 reads (model.Scheme)."""
-    return {"radius": Leaf("float", None, lambda v: None if v > 1 else "must be > 1", nullable=True)}
+    the surface test n < β n0 reads (model.Scheme), and ``centroid`` (in l0; null: off),
+    the neighbourhood-centroid test beside it (timestep._free_surface)."""
+    return {"radius": Leaf("float", None, lambda v: None if v > 1 else "must be > 1", nullable=True),
+            # also surface (fluid only): the w-weighted centroid of the neighbours within that
+            # radius lies more than this (in l0) from the particle (timestep._free_surface)
+            "centroid": Leaf("float", None, lambda v: None if 0 < v < 1 else "must lie in (0, 1)",
+                             nullable=True)}
 
 
 def _has(data: dict, path: str) -> bool:

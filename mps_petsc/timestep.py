@@ -78,6 +78,7 @@ class StepState:
     close: object = None  # collision candidates at r* (collision model on)
     lap: np.ndarray | None = None  # PPE Laplacian coefficients per pair at r*
     n_surface: np.ndarray | None = None  # pnd at scheme.free_surface.radius (r*), when one is set
+    centroid: np.ndarray | None = None  # |neighbours' w-weighted centroid − r*_i| / l0 (free_surface.centroid)
     wall_side: object = None  # lsmps_walls.FluidSide of the wall rows (scheme.wall_condition: neumann)
     grad_c: np.ndarray | None = None  # ∇C at r*, all pairs (shifting on)
     pins: ppe_blocks.Pins | None = None  # the PPE's blocks with no Dirichlet row, pinned
@@ -297,6 +298,8 @@ def _pnd_at_rstar(sim, st: StepState, pairs_s: Pairs, info: StepInfo) -> Pairs:
             st.grad_c = shifting.concentration_gradient(pairs_s, ref.n0, ps.n)
         if sim.scheme.surface_ratio is not None:  # the surface test's own pnd, all pairs as n*
             st.n_surface = pairs_s.sum_i(ops.weight(pairs_s.r, sim.scheme.surface_ratio * ref.l0))
+        if sim.scheme.surface_centroid is not None:
+            st.centroid = neighbour_centroid(pairs_s, (sim.scheme.surface_ratio or ref.re / ref.l0) * ref.l0, ref.l0)
         return pairs_s.narrow(st.carries_p, st.carries_p)
 
 
@@ -325,6 +328,8 @@ def _free_surface(sim, st: StepState, ppe_pairs: Pairs) -> None:
         if sch.surface_ratio is not None:  # n < β n0 at the radius free_surface.radius (lsmps preset: 2.1 l0)
             n_test, n0_test = st.take("n_surface"), _lattice_n0(sim, sch.surface_ratio)
         free_surface = (n_test < sch.beta * n0_test) | (st.fluid & (count < sch.min_neighbours * ref.count0))
+        if sch.surface_centroid is not None:  # a one-sided neighbourhood whose pnd a compression made full
+            free_surface |= st.fluid & (st.take("centroid") > sch.surface_centroid)
         if sch.fluid_side_walls:  # walls take the fluid's rows (lsmps_walls), above the water too: no P = 0 kink
             free_surface &= st.fluid
         ps["free_surface"][:n_own] = free_surface & st.carries_p[:n_own]
@@ -343,6 +348,25 @@ def _wall_side(sim, st: StepState, ppe_pairs: Pairs) -> None:
         st.wall_side = lsmps_walls.fluid_side(ppe_pairs, st.kind, ps["velocity"], sim.scheme.dummy_pressure)
         ps[DIV_VELOCITY] = lsmps_walls.divergence_velocity(st.wall_side, ps["velocity"], st.n_own,
                                                            sim.scheme.wall_divergence, sim.physics.gravity, sim.dt)
+
+
+def neighbour_centroid(pairs: Pairs, radius: float, l0: float) -> np.ndarray:
+    """|Σ_j w_ij (r_j − r_i)| / (l0 Σ_j w_ij), w = w(r; ``radius``) over all ``pairs``
+    (every kind, as n*): how far the weighted centroid of i's neighbours lies from i,
+    in l0 (0 where i has none).
+
+    The neighbourhood-centroid-deviation test of Tsukamoto, Cheng & Motezuki, Int. J.
+    Numer. Meth. Fluids 81 (2016) 148: a particle is on the free surface where its
+    neighbours sit on one side of it, however close they are. The pnd test (eq. 2.25)
+    misses a compressed surface particle, whose few neighbours sit closer than l0 and
+    fill its pnd; the centroid test does not. On the square lattice at radius 2.1 l0 the
+    top row of a flat surface gives 0.491, the row below 0.015, an interior particle and
+    one beside a wall with its dummies 0."""
+    w = ops.weight(pairs.r, radius)
+    sw = pairs.sum_i(w)
+    c = pairs.sum_i(w[:, None] * pairs.dx)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(sw > 0, np.hypot(c[:, 0], c[:, 1]) / (l0 * np.where(sw > 0, sw, 1.0)), 0.0)
 
 
 def _lattice_n0(sim, ratio: float) -> float:

@@ -1,0 +1,99 @@
+"""The neighbourhood-centroid free-surface test (``scheme.free_surface.centroid``;
+mps_petsc.timestep.neighbour_centroid; Tsukamoto, Cheng & Motezuki 2016).
+
+- On a square lattice with a flat top at the surface radius 2.1 l0: the top row's
+  centroid lies 0.49 l0 below it, the row under it 0.0154 l0, every deeper row 0 (to
+  round-off). So a threshold of 0.2 l0 marks the top row and nothing else.
+- A compressed surface particle (its neighbours within 0.85 l0 on one side) passes
+  the pnd test n < 0.97 n0 but not the centroid test: the case the pnd rule misses.
+- Through a run: null is the default (bitwise the same run), a value out of (0, 1) is
+  refused in one line, and the least-squares dam break runs with it.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from mps_petsc import operators as ops
+from mps_petsc.geometry import square_lattice
+from mps_petsc.neighbours import PairList
+from mps_petsc.timestep import neighbour_centroid
+
+L0 = 0.01
+RADIUS = 2.1 * L0
+ROUND_OFF = 1e-12  # in l0: sums of O(1) terms
+
+
+def pairs_of(pos):
+    return PairList(pos, len(pos), 1.2 * RADIUS).at(pos, RADIUS)
+
+
+def test_lattice_rows():
+    pos, _ = square_lattice(30, L0)
+    c = neighbour_centroid(pairs_of(pos), RADIUS, L0)
+    top = pos[:, 1].max()
+    depth = np.rint((top - pos[:, 1]) / L0).astype(int)
+    inner = (pos[:, 0] > 2.5 * L0) & (pos[:, 0] < 26.5 * L0) & (pos[:, 1] > 2.5 * L0)  # away from the other sides
+    # the same sums by hand over the lattice offsets (dx, dy) within 2.1 l0, w = 2.1/r − 1
+    offsets = [(a, b) for a in range(-2, 3) for b in range(-2, 3) if 0 < np.hypot(a, b) < 2.1]
+    w = {o: 2.1 / np.hypot(*o) - 1.0 for o in offsets}
+    below = [o for o in offsets if o[1] <= 0]  # the top row sees nothing above it
+    top_row = abs(sum(w[o] * o[1] for o in below)) / sum(w[o] for o in below)
+    w2 = 2.1 / 2 - 1.0  # the row under it misses only (0, 2)
+    second_row = 2 * w2 / (sum(w.values()) - w2)
+    assert np.allclose(c[inner & (depth == 0)], top_row, atol=ROUND_OFF)
+    assert np.allclose(c[inner & (depth == 1)], second_row, atol=ROUND_OFF)
+    assert abs(top_row - 0.4909) < 1e-4 and abs(second_row - 0.0154) < 1e-4  # the docstring's figures
+    deep = inner & (depth >= 2)
+    assert deep.sum() > 100
+    assert np.abs(c[deep]).max() < ROUND_OFF
+    # 0.2 l0 marks the top row only
+    assert np.array_equal(c[inner] > 0.2, depth[inner] == 0)
+
+
+def test_compressed_surface_particle():
+    """A particle with neighbours on its lower side only, packed at 0.85 l0: its pnd
+    reaches n0 (the pnd test calls it interior), its centroid is ~0.5 l0 off."""
+    s = 0.85 * L0
+    below = np.array([(i * s, -j * s) for i in range(-4, 5) for j in range(0, 5) if (i, j) != (0, 0)])
+    pos = np.vstack([[0.0, 0.0], below])
+    pairs = pairs_of(pos)
+    n0 = ops.Reference.from_lattice(L0, 2.1, "square").n0
+    pnd = ops.pnd(pairs)
+    assert pnd[0] >= 0.97 * n0  # the pnd test misses it
+    assert neighbour_centroid(pairs, RADIUS, L0)[0] > 0.4  # the centroid test does not
+
+
+def run_json(args, tmp_path, name):
+    out = tmp_path / name
+    subprocess.run([sys.executable, "-m", "mps_petsc", *args, f"output.dir={out}"], check=True,
+                   stdout=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
+    return out
+
+
+def test_through_a_run(tmp_path):
+    """The least-squares dam break at 12 mm to 0.05 s with the key null, absent and 0.2."""
+    import h5py
+
+    base = ["cases/dam_break.yaml", "scheme.preset=lsmps", "time.cfl=null", "time.end=0.05", "output.every=0.05"]
+    plain = run_json(base, tmp_path, "plain")
+    null = run_json([*base, "scheme.free_surface.centroid=null"], tmp_path, "null")
+    marked = run_json([*base, "scheme.free_surface.centroid=0.2"], tmp_path, "centroid")
+    for run in (plain, null, marked):
+        assert json.load(open(run / "run.json"))["status"] == "finished"
+
+    def last(run):
+        with h5py.File(run / "particles.h5", "r") as f:
+            snaps = f["snapshots"]
+            g = snaps[max(snaps, key=int)]
+            return g["position"][:][np.argsort(g["id"][:])]
+
+    assert np.array_equal(last(plain), last(null))
+    bad = subprocess.run([sys.executable, "-m", "mps_petsc", *base, "scheme.free_surface.centroid=1.5",
+                          f"output.dir={tmp_path / 'bad'}"], capture_output=True, text=True, stdin=subprocess.DEVNULL)
+    assert bad.returncode == 2
+    assert "scheme.free_surface.centroid" in bad.stderr and "(0, 1)" in bad.stderr
