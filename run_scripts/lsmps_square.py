@@ -1,0 +1,141 @@
+"""The least-squares preset on the stabilised square's channel (issue 16's square figures;
+docs/results/lsmps_square.md).
+
+    python run_scripts/lsmps_square.py --run OUTDIR [NAME ...]   # the runs (1 rank each, one after another), then the table
+    python run_scripts/lsmps_square.py OUTDIR                    # the table from runs already there
+    python run_scripts/lsmps_square.py OUTDIR --figure PNG       # and C_d(t) of the 8 s runs (0.25 s moving mean)
+
+Runs: ``cases/square_546_stabilised.yaml`` with ``scheme.preset=lsmps`` and the four
+changes the preset needs on this case (OVERRIDES, each measured: without any one of
+them the run stops before t = 0.2 s at 16.6 or 8.3 mm), at l0 = 16.6, 8.3 and 4.15 mm,
+to t = 1 s (16.6 and 8.3 mm to 8 s too), with the case's Δt = 1e-4 s and with an adaptive Δt
+(≤ 1e-3 s, Courant 0.2; and 0.1 at 16.6 and 8.3 mm):
+
+- ``scheme.free_surface.centroid=0.2``: a compressed particle at the surface that dips
+  behind the square passes the pnd test, gets a one-sided least-squares row and its
+  pressure grows without bound (30 → 130 kPa in 4 steps at 8.3 mm);
+- ``scheme.collision.solid_distance=0.7``: a free-surface particle (P = 0) in the cavity
+  under the square creeps into the body between two of its columns, as the dam break's
+  droplets did into the wall (cases/dam_break.yaml);
+- ``scheme.wall_normal_velocity=none scheme.wall_divergence=normal``: the body's normal
+  velocity enters the source instead of the wall pressure's extrapolation; with the
+  preset's ``full`` the ring and the first fluid row form a checkerboard and C_d over
+  0.1–0.3 s is 46 (16.6 mm) and 10 (8.3 mm).
+
+Columns: mean C_d over 0.2 s … END (run.json's ``mean_cd``) with the 95 % batch-means
+interval and the shedding count of ``mps_petsc.post.analysis drag``; the step to the
+next coarser spacing; momentum-balance error, levels up- and downstream (run.json, and
+the means of ``h_up``, ``h_down`` over the window).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+FROM = 0.2
+OVERRIDES = ["scheme.preset=lsmps", "scheme.free_surface.centroid=0.2", "scheme.collision.solid_distance=0.7",
+             "scheme.wall_normal_velocity=none", "scheme.wall_divergence=normal"]
+FIXED = ["time.dt=1e-4", "time.cfl=null"]  # the case's own Δt
+ADAPTIVE = ["time.dt=1e-3", "time.cfl=0.2"]
+RUNS = {  # name: (l0, Δt overrides, end)
+    "dt1e-4_16.6": (0.0166, FIXED, 1.0), "dt1e-4_8.3": (0.0083, FIXED, 1.0),
+    "cfl0.2_16.6": (0.0166, ADAPTIVE, 1.0), "cfl0.2_8.3": (0.0083, ADAPTIVE, 1.0),
+    "cfl0.2_4.15": (0.00415, ADAPTIVE, 1.0),
+    "cfl0.1_16.6": (0.0166, ["time.dt=1e-3", "time.cfl=0.1"], 1.0),
+    "cfl0.1_8.3": (0.0083, ["time.dt=1e-3", "time.cfl=0.1"], 1.0),
+    "cfl0.2_16.6_8s": (0.0166, ADAPTIVE, 8.0), "cfl0.2_8.3_8s": (0.0083, ADAPTIVE, 8.0),
+}
+
+
+def run_all(outdir: str, names=()) -> None:
+    for name, (l0, dt, end) in RUNS.items():
+        if names and name not in names:
+            continue
+        cmd = [sys.executable, "-m", "mps_petsc", "cases/square_546_stabilised.yaml", *OVERRIDES, *dt,
+               f"particles.spacing={l0}", f"time.end={end}", "output.every=0.01", "diagnostics.every=10",
+               f"output.dir={os.path.join(outdir, name)}"]
+        print(" ".join(cmd[1:]), flush=True)
+        subprocess.run(cmd, check=False, stdout=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
+
+
+def report(outdir: str) -> None:
+    print("| run | l0 (mm) | status | reached (s) | steps | wall s | mean C_d 0.2–end | 95 % interval | step from coarser | "
+          "pressure, viscous | balance error | h_up, h_down (m) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    previous = {}  # the last mean C_d of each Δt rule, for the step from the coarser spacing
+    for name, (l0, dt, end) in RUNS.items():
+        path = os.path.join(outdir, name)
+        if not os.path.exists(os.path.join(path, "run.json")):
+            continue
+        summary = json.load(open(os.path.join(path, "run.json")))
+        rows = list(csv.DictReader(open(os.path.join(path, "diagnostics.csv"))))
+        t = np.array([float(r["time"]) for r in rows])
+        status = summary.get("status", "?")
+        fail = summary.get("failure") or {}
+        if fail:
+            status += f" ({fail.get('quantity')})"
+        w = t >= FROM
+        cells = ["–"] * 6
+        if w.sum() > 10:
+            out = subprocess.run([sys.executable, "-m", "mps_petsc.post.analysis", "drag", path, str(FROM)],
+                                 capture_output=True, text=True).stdout
+            line = next((x for x in out.splitlines() if x.startswith("mean C_d")), "")
+            interval = line.split("±")[1].split("(")[0].strip() if "±" in line else "–"
+            # run.json's means (every step; the csv holds every tenth); a run still going: the csv's
+            mean = summary.get("mean_cd", np.mean([float(r["cd"]) for r, keep in zip(rows, w) if keep]))
+            rule = (tuple(dt), end)
+            step = f"{mean - previous[rule]:+.3f}" if rule in previous else "–"
+            previous[rule] = mean
+            h = [np.mean([float(r[k]) for r, keep in zip(rows, w) if keep]) for k in ("h_up", "h_down")]
+            err = summary.get("momentum_balance_error")
+            cells = [f"{mean:.3f}", f"± {interval}", step, f"{summary.get('mean_cd_pressure', np.nan):.3f}, {summary.get('mean_cd_viscous', np.nan):.4f}",
+                     f"{err:+.0%}" if err is not None else "–", f"{h[0]:.3f}, {h[1]:.3f}"]
+        print(f"| {name} | {l0 * 1e3:g} | {status} | {t[-1]:.4g} | {summary.get('steps')} | {summary.get('wall_s', 0):.0f} | "
+              + " | ".join(cells) + " |")
+
+
+def figure(outdir: str, png: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    for name, (l0, dt, end) in RUNS.items():
+        path = os.path.join(outdir, name, "diagnostics.csv")
+        if end < 8 or not os.path.exists(path):
+            continue
+        rows = list(csv.DictReader(open(path)))
+        t = np.array([float(r["time"]) for r in rows])
+        cd = np.array([float(r["cd"]) for r in rows])
+        k = max(1, int(round(0.25 / np.median(np.diff(t)))))
+        smooth = np.convolve(cd, np.ones(k) / k, mode="valid")  # full windows only (no edge dip)
+        t = t[k // 2: k // 2 + len(smooth)]
+        mean = json.load(open(os.path.join(outdir, name, "run.json")))["mean_cd"]
+        ax.plot(t, smooth, lw=1, label=f"l0 = {l0 * 1e3:g} mm (mean over 0.2–8 s {mean:.2f})")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("C_d, 0.25 s moving mean")
+    ax.set_title("lsmps preset + OVERRIDES, adaptive Δt, thesis's channel")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    print(png)
+
+
+if __name__ == "__main__":
+    args = sys.argv[1:]
+    if "--figure" in args:
+        i = args.index("--figure")
+        png = args[i + 1]
+        del args[i:i + 2]
+        figure(args[-1], png)
+    if args and args[0] == "--run":
+        run_all(args[1], args[2:])
+        args = args[1:]
+    report(args[0])
