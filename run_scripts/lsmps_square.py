@@ -9,7 +9,8 @@ Runs: ``cases/square_546_stabilised.yaml`` with ``scheme.preset=lsmps`` and the 
 changes the preset needs on this case (OVERRIDES, each measured: without any one of
 them the run stops before t = 0.2 s at 16.6 or 8.3 mm), at l0 = 16.6, 8.3 and 4.15 mm,
 to t = 1 s (16.6 and 8.3 mm to 8 s too), with the case's Δt = 1e-4 s and with an adaptive Δt
-(≤ 1e-3 s, Courant 0.2; and 0.1 at 16.6 and 8.3 mm):
+(≤ 1e-3 s, Courant 0.2; and 0.1 at 16.6 and 8.3 mm); and the adaptive set again with the
+pnd surface test at β = 0.8 (``beta0.8_*``):
 
 - ``scheme.free_surface.centroid=0.2``: a compressed particle at the surface that dips
   behind the square passes the pnd test, gets a one-sided least-squares row and its
@@ -43,21 +44,26 @@ OVERRIDES = ["scheme.preset=lsmps", "scheme.free_surface.centroid=0.2", "scheme.
              "scheme.wall_normal_velocity=none", "scheme.wall_divergence=normal"]
 FIXED = ["time.dt=1e-4", "time.cfl=null"]  # the case's own Δt
 ADAPTIVE = ["time.dt=1e-3", "time.cfl=0.2"]
-RUNS = {  # name: (l0, Δt overrides, end)
-    "dt1e-4_16.6": (0.0166, FIXED, 1.0), "dt1e-4_8.3": (0.0083, FIXED, 1.0),
-    "cfl0.2_16.6": (0.0166, ADAPTIVE, 1.0), "cfl0.2_8.3": (0.0083, ADAPTIVE, 1.0),
-    "cfl0.2_4.15": (0.00415, ADAPTIVE, 1.0),
-    "cfl0.1_16.6": (0.0166, ["time.dt=1e-3", "time.cfl=0.1"], 1.0),
-    "cfl0.1_8.3": (0.0083, ["time.dt=1e-3", "time.cfl=0.1"], 1.0),
-    "cfl0.2_16.6_8s": (0.0166, ADAPTIVE, 8.0), "cfl0.2_8.3_8s": (0.0083, ADAPTIVE, 8.0),
+RUNS = {  # name: (l0, Δt overrides, end, further overrides)
+    "dt1e-4_16.6": (0.0166, FIXED, 1.0, []), "dt1e-4_8.3": (0.0083, FIXED, 1.0, []),
+    "cfl0.2_16.6": (0.0166, ADAPTIVE, 1.0, []), "cfl0.2_8.3": (0.0083, ADAPTIVE, 1.0, []),
+    "cfl0.2_4.15": (0.00415, ADAPTIVE, 1.0, []),
+    "cfl0.1_16.6": (0.0166, ["time.dt=1e-3", "time.cfl=0.1"], 1.0, []),
+    "cfl0.1_8.3": (0.0083, ["time.dt=1e-3", "time.cfl=0.1"], 1.0, []),
+    "cfl0.2_16.6_8s": (0.0166, ADAPTIVE, 8.0, []), "cfl0.2_8.3_8s": (0.0083, ADAPTIVE, 8.0, []),
 }
+# the pnd test at β = 0.8 instead of the case's 0.97, the centroid test beside it: the wake's
+# sparse but surrounded particles are no longer surface
+BETA = ["scheme.free_surface.beta=0.8"]
+for l0, end in ((0.0166, 1.0), (0.0083, 1.0), (0.00415, 1.0), (0.0166, 8.0), (0.0083, 8.0)):
+    RUNS[f"beta0.8_{l0 * 1e3:g}" + ("_8s" if end > 1 else "")] = (l0, ADAPTIVE, end, BETA)
 
 
 def run_all(outdir: str, names=()) -> None:
-    for name, (l0, dt, end) in RUNS.items():
+    for name, (l0, dt, end, extra) in RUNS.items():
         if names and name not in names:
             continue
-        cmd = [sys.executable, "-m", "mps_petsc", "cases/square_546_stabilised.yaml", *OVERRIDES, *dt,
+        cmd = [sys.executable, "-m", "mps_petsc", "cases/square_546_stabilised.yaml", *OVERRIDES, *dt, *extra,
                f"particles.spacing={l0}", f"time.end={end}", "output.every=0.01", "diagnostics.every=10",
                f"output.dir={os.path.join(outdir, name)}"]
         print(" ".join(cmd[1:]), flush=True)
@@ -65,11 +71,11 @@ def run_all(outdir: str, names=()) -> None:
 
 
 def report(outdir: str) -> None:
-    print("| run | l0 (mm) | status | reached (s) | steps | wall s | mean C_d 0.2–end | 95 % interval | step from coarser | "
+    print("| run | l0 (mm) | status | reached (s) | particles at the end | steps | wall s | mean C_d 0.2–end | 95 % interval | step from coarser | "
           "pressure, viscous | balance error | h_up, h_down (m) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     previous = {}  # the last mean C_d of each Δt rule, for the step from the coarser spacing
-    for name, (l0, dt, end) in RUNS.items():
+    for name, (l0, dt, end, extra) in RUNS.items():
         path = os.path.join(outdir, name)
         if not os.path.exists(os.path.join(path, "run.json")):
             continue
@@ -89,14 +95,14 @@ def report(outdir: str) -> None:
             interval = line.split("±")[1].split("(")[0].strip() if "±" in line else "–"
             # run.json's means (every step; the csv holds every tenth); a run still going: the csv's
             mean = summary.get("mean_cd", np.mean([float(r["cd"]) for r, keep in zip(rows, w) if keep]))
-            rule = (tuple(dt), end)
+            rule = (tuple(dt), end, tuple(extra))
             step = f"{mean - previous[rule]:+.3f}" if rule in previous else "–"
             previous[rule] = mean
             h = [np.mean([float(r[k]) for r, keep in zip(rows, w) if keep]) for k in ("h_up", "h_down")]
             err = summary.get("momentum_balance_error")
             cells = [f"{mean:.3f}", f"± {interval}", step, f"{summary.get('mean_cd_pressure', np.nan):.3f}, {summary.get('mean_cd_viscous', np.nan):.4f}",
                      f"{err:+.0%}" if err is not None else "–", f"{h[0]:.3f}, {h[1]:.3f}"]
-        print(f"| {name} | {l0 * 1e3:g} | {status} | {t[-1]:.4g} | {summary.get('steps')} | {summary.get('wall_s', 0):.0f} | "
+        print(f"| {name} | {l0 * 1e3:g} | {status} | {t[-1]:.4g} | {summary.get('n_particles')} | {summary.get('steps')} | {summary.get('wall_s', 0):.0f} | "
               + " | ".join(cells) + " |")
 
 
@@ -107,7 +113,7 @@ def figure(outdir: str, png: str) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(8, 3.6))
-    for name, (l0, dt, end) in RUNS.items():
+    for name, (l0, dt, end, extra) in RUNS.items():
         path = os.path.join(outdir, name, "diagnostics.csv")
         if end < 8 or not os.path.exists(path):
             continue
@@ -118,7 +124,8 @@ def figure(outdir: str, png: str) -> None:
         smooth = np.convolve(cd, np.ones(k) / k, mode="valid")  # full windows only (no edge dip)
         t = t[k // 2: k // 2 + len(smooth)]
         mean = json.load(open(os.path.join(outdir, name, "run.json")))["mean_cd"]
-        ax.plot(t, smooth, lw=1, label=f"l0 = {l0 * 1e3:g} mm (mean over 0.2–8 s {mean:.2f})")
+        label = f"l0 = {l0 * 1e3:g} mm{', β = 0.8' if extra else ''} (mean over 0.2–8 s {mean:.2f})"
+        ax.plot(t, smooth, lw=1, label=label)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("C_d, 0.25 s moving mean")
     ax.set_title("lsmps preset + OVERRIDES, adaptive Δt, thesis's channel")
