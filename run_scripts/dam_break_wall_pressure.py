@@ -32,7 +32,6 @@ velocity-divergence source (``divergence_relaxed``, τ = 10 and 2.5 ms, at 12 an
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import subprocess
@@ -92,7 +91,7 @@ def moving_mean(t: np.ndarray, p: np.ndarray, width: float) -> np.ndarray:
 
 
 def report(outdir: str) -> None:
-    import csv
+    from mps_petsc.post.results import load
 
     print("| run | scheme | l0 (mm) | reached (s) | status | steps | wall s | impact t_i (s) | samples | "
           "mean P (Pa) | noise about the 5 ms mean (Pa) | 5 ms mean min–max (Pa) | "
@@ -102,18 +101,16 @@ def report(outdir: str) -> None:
         path = os.path.join(outdir, name)
         if not os.path.exists(os.path.join(path, "run.json")):
             continue
-        summary = json.load(open(os.path.join(path, "run.json")))
-        rows = list(csv.DictReader(open(os.path.join(path, "diagnostics.csv"))))
-        t = np.array([float(r["time"]) for r in rows])
-        x = np.array([float(r["front_x"]) for r in rows])
-        p = np.array([float(r["p_far_wall"]) for r in rows])
+        run = load(path)
+        summary, d = run.summary, run.diagnostics
+        t, x, p = d["time"], d["front_x"], d["p_far_wall"]
         hit = np.nonzero(x / A >= 3.95)[0]
         status = summary.get("status", "?")
         fail = summary.get("failure") or {}
         if fail:
             status += f" ({fail.get('quantity')})"
         cells = ["–"] * 8
-        sensor = np.array([float(r.get("p_far_wall_sensor", "nan")) for r in rows])
+        sensor = d.get("p_far_wall_sensor", np.full(len(t), np.nan))
         if len(hit):
             ti = t[hit[0]]
             ok = np.isfinite(p)
@@ -145,7 +142,7 @@ def coherence(outdir: str) -> None:
     """The shipped case at 6 mm with the probes of COHERENCE (radius SENSOR), then the
     correlation of their p − p̄₅ after t = 0.36 s (the impact and 50 ms), a dry probe
     counted as 0."""
-    import csv
+    from mps_petsc.post.results import load
 
     path = os.path.join(outdir, "coherence_6")
     probes = ", ".join(f"{k}: {{at: [{x!r}, {y!r}], kind: {kind}, radius: {SENSOR!r}}}"
@@ -155,11 +152,11 @@ def coherence(outdir: str) -> None:
            f"diagnostics.pressure_probes={{{probes}}}", f"output.dir={path}"]
     print(" ".join(cmd[1:]), flush=True)
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
-    rows = list(csv.DictReader(open(os.path.join(path, "diagnostics.csv"))))
-    t = np.array([float(r["time"]) for r in rows])
+    d = load(path).diagnostics
+    t = d["time"]
     res = {}
     for k in COHERENCE:
-        p = np.nan_to_num(np.array([float(r[f"p_{k}"]) for r in rows]))
+        p = np.nan_to_num(d[f"p_{k}"])
         res[k] = (p - moving_mean(t, p, 0.005))[t > 0.36]
     corr = np.corrcoef([res[k] for k in COHERENCE])
     print("| probe | noise (Pa) | " + " | ".join(COHERENCE) + " |")

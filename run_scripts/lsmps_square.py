@@ -31,8 +31,6 @@ the means of ``h_up``, ``h_down`` over the window).
 
 from __future__ import annotations
 
-import csv
-import json
 import os
 import subprocess
 import sys
@@ -71,6 +69,8 @@ def run_all(outdir: str, names=()) -> None:
 
 
 def report(outdir: str) -> None:
+    from mps_petsc.post.results import load
+
     print("| run | l0 (mm) | status | reached (s) | particles at the end | steps | wall s | mean C_d 0.2–end | 95 % interval | step from coarser | "
           "pressure, viscous | balance error | h_up, h_down (m) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -79,9 +79,9 @@ def report(outdir: str) -> None:
         path = os.path.join(outdir, name)
         if not os.path.exists(os.path.join(path, "run.json")):
             continue
-        summary = json.load(open(os.path.join(path, "run.json")))
-        rows = list(csv.DictReader(open(os.path.join(path, "diagnostics.csv"))))
-        t = np.array([float(r["time"]) for r in rows])
+        run = load(path)
+        summary, d = run.summary, run.diagnostics
+        t = d["time"]
         status = summary.get("status", "?")
         fail = summary.get("failure") or {}
         if fail:
@@ -94,11 +94,11 @@ def report(outdir: str) -> None:
             line = next((x for x in out.splitlines() if x.startswith("mean C_d")), "")
             interval = line.split("±")[1].split("(")[0].strip() if "±" in line else "–"
             # run.json's means (every step; the csv holds every tenth); a run still going: the csv's
-            mean = summary.get("mean_cd", np.mean([float(r["cd"]) for r, keep in zip(rows, w) if keep]))
+            mean = summary.get("mean_cd", d["cd"][w].mean())
             rule = (tuple(dt), end, tuple(extra))
             step = f"{mean - previous[rule]:+.3f}" if rule in previous else "–"
             previous[rule] = mean
-            h = [np.mean([float(r[k]) for r, keep in zip(rows, w) if keep]) for k in ("h_up", "h_down")]
+            h = [d[k][w].mean() for k in ("h_up", "h_down")]
             err = summary.get("momentum_balance_error")
             cells = [f"{mean:.3f}", f"± {interval}", step, f"{summary.get('mean_cd_pressure', np.nan):.3f}, {summary.get('mean_cd_viscous', np.nan):.4f}",
                      f"{err:+.0%}" if err is not None else "–", f"{h[0]:.3f}, {h[1]:.3f}"]
@@ -109,21 +109,22 @@ def report(outdir: str) -> None:
 def figure(outdir: str, png: str) -> None:
     import matplotlib
 
+    from mps_petsc.post.results import load
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(8, 3.6))
     for name, (l0, dt, end, extra) in RUNS.items():
-        path = os.path.join(outdir, name, "diagnostics.csv")
-        if end < 8 or not os.path.exists(path):
+        path = os.path.join(outdir, name)
+        if end < 8 or not os.path.exists(os.path.join(path, "diagnostics.csv")):
             continue
-        rows = list(csv.DictReader(open(path)))
-        t = np.array([float(r["time"]) for r in rows])
-        cd = np.array([float(r["cd"]) for r in rows])
+        run = load(path)
+        t, cd = run.diagnostics["time"], run.diagnostics["cd"]
         k = max(1, int(round(0.25 / np.median(np.diff(t)))))
         smooth = np.convolve(cd, np.ones(k) / k, mode="valid")  # full windows only (no edge dip)
         t = t[k // 2: k // 2 + len(smooth)]
-        mean = json.load(open(os.path.join(outdir, name, "run.json")))["mean_cd"]
+        mean = run.summary["mean_cd"]
         label = f"l0 = {l0 * 1e3:g} mm{', β = 0.8' if extra else ''} (mean over 0.2–8 s {mean:.2f})"
         ax.plot(t, smooth, lw=1, label=label)
     ax.set_xlabel("t (s)")
