@@ -296,10 +296,13 @@ def _pnd_at_rstar(sim, st: StepState, pairs_s: Pairs, info: StepInfo) -> Pairs:
         info.max_pnd_ratio = float(st.n_star[st.fluid].max() / ref.n0) if st.fluid.any() else 0.0
         if sim.scheme.shifting is not None:  # ∇C over every pair (dummies too), as n*
             st.grad_c = shifting.concentration_gradient(pairs_s, ref.n0, ps.n)
-        if sim.scheme.surface_ratio is not None:  # the surface test's own pnd, all pairs as n*
-            st.n_surface = pairs_s.sum_i(ops.weight(pairs_s.r, sim.scheme.surface_ratio * ref.l0))
-        if sim.scheme.surface_centroid is not None:
-            st.centroid = neighbour_centroid(pairs_s, (sim.scheme.surface_ratio or ref.re / ref.l0) * ref.l0, ref.l0)
+        sch = sim.scheme
+        if sch.surface_ratio is not None or sch.surface_centroid is not None:  # the surface tests' weights
+            w_s = ops.weight(pairs_s.r, sch.surface_ratio * ref.l0) if sch.surface_ratio is not None else pairs_s.w
+            if sch.surface_ratio is not None:  # the surface test's own pnd, all pairs as n*
+                st.n_surface = pairs_s.sum_i(w_s)
+            if sch.surface_centroid is not None:
+                st.centroid = neighbour_centroid(pairs_s, w_s, ref.l0)
         return pairs_s.narrow(st.carries_p, st.carries_p)
 
 
@@ -350,19 +353,18 @@ def _wall_side(sim, st: StepState, ppe_pairs: Pairs) -> None:
                                                            sim.scheme.wall_divergence, sim.physics.gravity, sim.dt)
 
 
-def neighbour_centroid(pairs: Pairs, radius: float, l0: float) -> np.ndarray:
-    """|Σ_j w_ij (r_j − r_i)| / (l0 Σ_j w_ij), w = w(r; ``radius``) over all ``pairs``
-    (every kind, as n*): how far the weighted centroid of i's neighbours lies from i,
-    in l0 (0 where i has none).
+def neighbour_centroid(pairs: Pairs, w: np.ndarray, l0: float) -> np.ndarray:
+    """|Σ_j w_ij (r_j − r_i)| / (l0 Σ_j w_ij) over all ``pairs`` (every kind, as n*),
+    ``w`` one weight per pair (the surface test's radius): how far the weighted
+    centroid of i's neighbours lies from i, in l0 (0 where i has none).
 
-    The neighbourhood-centroid-deviation test of Tsukamoto, Cheng & Motezuki, Int. J.
-    Numer. Meth. Fluids 81 (2016) 148: a particle is on the free surface where its
+    The neighbourhood particles' centroid deviation (NPCD) test of Tsukamoto, Cheng &
+    Motezuki (Int. J. Numer. Meth. Fluids, 2016): a particle is on the free surface where its
     neighbours sit on one side of it, however close they are. The pnd test (eq. 2.25)
     misses a compressed surface particle, whose few neighbours sit closer than l0 and
     fill its pnd; the centroid test does not. On the square lattice at radius 2.1 l0 the
     top row of a flat surface gives 0.491, the row below 0.015, an interior particle and
     one beside a wall with its dummies 0."""
-    w = ops.weight(pairs.r, radius)
     sw = pairs.sum_i(w)
     c = pairs.sum_i(w[:, None] * pairs.dx)
     with np.errstate(invalid="ignore", divide="ignore"):

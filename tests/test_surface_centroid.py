@@ -7,7 +7,7 @@ mps_petsc.timestep.neighbour_centroid; Tsukamoto, Cheng & Motezuki 2016).
 - A compressed surface particle (its neighbours within 0.85 l0 on one side) passes
   the pnd test n < 0.97 n0 but not the centroid test: the case the pnd rule misses.
 - Through a run: null is the default (bitwise the same run), a value out of (0, 1) is
-  refused in one line, and the least-squares dam break runs with it.
+  refused in one line, and the dam break runs with it under both schemes.
 """
 
 from __future__ import annotations
@@ -34,7 +34,8 @@ def pairs_of(pos):
 
 def test_lattice_rows():
     pos, _ = square_lattice(30, L0)
-    c = neighbour_centroid(pairs_of(pos), RADIUS, L0)
+    pairs = pairs_of(pos)
+    c = neighbour_centroid(pairs, pairs.w, L0)  # w at r_e = 2.1 l0
     top = pos[:, 1].max()
     depth = np.rint((top - pos[:, 1]) / L0).astype(int)
     inner = (pos[:, 0] > 2.5 * L0) & (pos[:, 0] < 26.5 * L0) & (pos[:, 1] > 2.5 * L0)  # away from the other sides
@@ -65,7 +66,7 @@ def test_compressed_surface_particle():
     n0 = ops.Reference.from_lattice(L0, 2.1, "square").n0
     pnd = ops.pnd(pairs)
     assert pnd[0] >= 0.97 * n0  # the pnd test misses it
-    assert neighbour_centroid(pairs, RADIUS, L0)[0] > 0.4  # the centroid test does not
+    assert neighbour_centroid(pairs, pairs.w, L0)[0] > 0.4  # the centroid test does not
 
 
 def run_json(args, tmp_path, name):
@@ -76,7 +77,8 @@ def run_json(args, tmp_path, name):
 
 
 def test_through_a_run(tmp_path):
-    """The least-squares dam break at 12 mm to 0.05 s with the key null, absent and 0.2."""
+    """The least-squares dam break at 12 mm to 0.05 s with the key null, absent and 0.2,
+    and the original scheme's with 0.2."""
     import h5py
 
     base = ["cases/dam_break.yaml", "scheme.preset=lsmps", "time.cfl=null", "time.end=0.05", "output.every=0.05"]
@@ -93,6 +95,10 @@ def test_through_a_run(tmp_path):
             return g["position"][:][np.argsort(g["id"][:])]
 
     assert np.array_equal(last(plain), last(null))
+    # the original scheme has no surface radius of its own: the test reads the pairs' r_e weights
+    original = run_json(["cases/dam_break.yaml", "time.end=0.05", "output.every=0.05",
+                         "scheme.free_surface.centroid=0.2"], tmp_path, "original")
+    assert json.load(open(original / "run.json"))["status"] == "finished"
     bad = subprocess.run([sys.executable, "-m", "mps_petsc", *base, "scheme.free_surface.centroid=1.5",
                           f"output.dir={tmp_path / 'bad'}"], capture_output=True, text=True, stdin=subprocess.DEVNULL)
     assert bad.returncode == 2
