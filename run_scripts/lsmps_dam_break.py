@@ -6,7 +6,8 @@
     python run_scripts/lsmps_dam_break.py OUTDIR         # the table from runs already there
 
 Runs (cases/dam_break.yaml, time.dt = 1e-3 s at l0 = 12 mm and 5e-4 s at 6 mm, fixed (time.cfl=null), the same
-Courant number; 2.5e-4 s at 3 mm): the preset (``scheme.preset=lsmps``) to the case's end, 1 s, the
+Courant number; 2.5e-4 s at 3 mm): the preset (``scheme.preset=lsmps``) to the case's end, 1 s (at 3 mm to
+0.35 s, the reference's end), and again with ``SURFACE`` (the centroid surface test, β = 0.8), the
 case as shipped (original MPS) to 0.6 s (past the reference's end, 0.33 s, and past the impact for the
 wall pressure), and the shipped case with particle shifting (``scheme.shifting.enabled=true``) to 0.6 s.
 
@@ -42,7 +43,19 @@ RUNS = {  # name: (spacing, dt, end, overrides)
     "shifted_12": (0.012, 1e-3, 0.6, ["scheme.shifting.enabled=true"]),
     "shifted_6": (0.006, 5e-4, 0.6, ["scheme.shifting.enabled=true"]),
     "shifted_3": (0.003, 2.5e-4, 0.6, ["scheme.shifting.enabled=true"]),
+    # the preset at 3 mm to the reference's end (T = 3.15 is t = 0.33 s)
+    "lsmps_3": (0.003, 2.5e-4, 0.35, ["scheme.preset=lsmps"]),
 }
+# the preset with the centroid surface test and the pnd test at β = 0.8 (docs/results/lsmps_square.md):
+# 12 and 3 mm unjittered, 6 mm with four jittered starts, as the preset's own 6 mm runs
+SURFACE = ["scheme.preset=lsmps", "scheme.free_surface.centroid=0.2", "scheme.free_surface.beta=0.8"]
+RUNS["surface_12"] = (0.012, 1e-3, 1.0, SURFACE)
+for seed in (1, 2, 3, 4):
+    RUNS[f"surface_6_seed{seed}"] = (0.006, 5e-4, 1.0, [*SURFACE, "particles.jitter=1e-6", f"particles.seed={seed}"])
+RUNS["surface_3"] = (0.003, 2.5e-4, 0.35, SURFACE)
+for seed in (1, 2, 3, 4):  # the preset alone from the same starts, to the reference's end
+    RUNS[f"lsmps_6_seed{seed}"] = (0.006, 5e-4, 0.35, ["scheme.preset=lsmps", "particles.jitter=1e-6",
+                                                       f"particles.seed={seed}"])
 
 
 def run_all(outdir: str, names=()) -> None:
