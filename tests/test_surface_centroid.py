@@ -103,3 +103,30 @@ def test_through_a_run(tmp_path):
                           f"output.dir={tmp_path / 'bad'}"], capture_output=True, text=True, stdin=subprocess.DEVNULL)
     assert bad.returncode == 2
     assert "scheme.free_surface.centroid" in bad.stderr and "(0, 1)" in bad.stderr
+
+
+def test_rank_parity_on_the_channel(tmp_path):
+    """The preset on the thesis's channel with the surface rule of
+    docs/results/lsmps_square.md, 50 steps on 1 and 2 ranks: the same surface marks and
+    positions within test_parallel's parity bound (its derivation holds here: rtol 1e-12,
+    Δt ≤ 1e-3 s, 50 steps)."""
+    from conftest import CASES, run_program
+    from test_parallel import PARITY_BOUND_M, last_snapshot
+
+    keys = ["scheme.preset=lsmps", "scheme.free_surface.centroid=0.2", "scheme.free_surface.beta=0.8",
+            "scheme.collision.solid_distance=0.7", "scheme.wall_normal_velocity=none",
+            "scheme.wall_divergence=normal", "time.dt=1e-3", "time.cfl=0.2", "time.max_steps=50",
+            "output.every=10.0", "diagnostics.every=50", "-ppe_ksp_rtol", "1e-12"]
+    snaps = {}
+    for n in (1, 2):
+        out = tmp_path / f"np{n}"
+        proc = run_program([CASES / "square_546_stabilised.yaml", *keys, f"output.dir={out}"], n=n)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        snaps[n], step = last_snapshot(out / "particles.h5")
+        assert step == 50
+    a, b = snaps[1], snaps[2]
+    order_a, order_b = np.argsort(a["id"]), np.argsort(b["id"])
+    assert np.array_equal(a["id"][order_a], b["id"][order_b])
+    assert a["free_surface"][order_a].sum() > 0
+    assert np.array_equal(a["free_surface"][order_a], b["free_surface"][order_b])
+    assert np.abs(a["position"][order_a] - b["position"][order_b]).max() < PARITY_BOUND_M
