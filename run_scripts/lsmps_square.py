@@ -24,7 +24,7 @@ pnd surface test at β = 0.8 (``beta0.8_*``):
   0.1–0.3 s is 46 (16.6 mm) and 10 (8.3 mm).
 
 Columns: mean C_d over 0.2 s … END (run.json's ``mean_cd``) with the 95 % batch-means
-interval and the shedding count of ``mps_petsc.post.analysis drag``; the step to the
+interval of ``mps_petsc.post.analysis.drag_mean``; the step to the
 next coarser spacing; momentum-balance error, levels up- and downstream (run.json, and
 the means of ``h_up``, ``h_down`` over the window).
 """
@@ -69,6 +69,7 @@ def run_all(outdir: str, names=()) -> None:
 
 
 def report(outdir: str) -> None:
+    from mps_petsc.post.analysis import drag_mean
     from mps_petsc.post.results import load
 
     print("| run | l0 (mm) | status | reached (s) | particles at the end | steps | wall s | mean C_d 0.2–end | 95 % interval | step from coarser | "
@@ -89,10 +90,7 @@ def report(outdir: str) -> None:
         w = t >= FROM
         cells = ["–"] * 6
         if w.sum() > 10:
-            out = subprocess.run([sys.executable, "-m", "mps_petsc.post.analysis", "drag", path, str(FROM)],
-                                 capture_output=True, text=True).stdout
-            line = next((x for x in out.splitlines() if x.startswith("mean C_d")), "")
-            interval = line.split("±")[1].split("(")[0].strip() if "±" in line else "–"
+            interval = f"{drag_mean(run).half_width_95:.3f}"  # run.json's window, 5 batches
             # run.json's means (every step; the csv holds every tenth); a run still going: the csv's
             mean = summary.get("mean_cd", d["cd"][w].mean())
             rule = (tuple(dt), end, tuple(extra))
