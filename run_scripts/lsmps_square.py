@@ -23,7 +23,7 @@ pnd surface test at β = 0.8 (``beta0.8_*``):
   preset's ``full`` the ring and the first fluid row form a checkerboard and C_d over
   0.1–0.3 s is 46 (16.6 mm) and 10 (8.3 mm).
 
-Columns: mean C_d over 0.2 s … END (run.json's ``mean_cd``) with the 95 % batch-means
+Columns: mean C_d over 0.2 s to the run's end (run.json's ``mean_cd``) with the 95 % batch-means
 interval of ``mps_petsc.post.analysis.drag_mean``; the step to the
 next coarser spacing; momentum-balance error, levels up- and downstream (run.json, and
 the means of ``h_up``, ``h_down`` over the window).
