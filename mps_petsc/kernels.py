@@ -74,7 +74,7 @@ def candidate_pairs(position, n_own, cutoff):
         for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
             c0 = ax * ny
             bound += start[c0 + min(cy + 2, ny)] - start[c0 + max(cy - 1, 0)]
-    cols = np.empty(bound, INDEX)
+    cols = np.empty(bound, INDEX)  # the write below lands at q <= (tests so far) < bound
     # Positions in cell order: the inner loop below then reads memory in sequence.
     sx = np.empty(order.shape[0])
     sy = np.empty(order.shape[0])
@@ -94,11 +94,14 @@ def candidate_pairs(position, n_own, cutoff):
             for s in range(start[c0 + max(cy - 1, 0)], start[c0 + min(cy + 2, ny)]):
                 dx = sx[s] - xi
                 dy = sy[s] - yi
-                if dx * dx + dy * dy < c2:
-                    k = order[s]
-                    if k != i:
-                        cols[q] = k
-                        q += 1
+                k = order[s]
+                # Branch-free: write always, advance when kept. In a disordered flow
+                # the test is a coin toss that the branch predictor loses (measured on
+                # the 8.3 mm deep channel's t = 8 s snapshot, 12 897 particles: this
+                # pass 6.2 -> 4.3 ms; on the initial lattice, where the branch is
+                # predictable, 2.1 -> 2.7 ms).
+                cols[q] = k
+                q += (dx * dx + dy * dy < c2) & (k != i)
         # canonical order, j ascending within a row (insertion sort: ~20 per row,
         # mostly in order already since cells are visited by increasing x)
         for p in range(row0 + 1, q):
@@ -139,7 +142,7 @@ def pairs_within(position, indptr, cand, re):
     (thesis eq. 2.18)."""
     n_own = indptr.shape[0] - 1
     re2 = re * re
-    keep = np.zeros(cand.shape[0], np.bool_)
+    keep = np.empty(cand.shape[0], np.bool_)
     m = 0
     for i in range(n_own):
         xi, yi = position[i, 0], position[i, 1]
@@ -148,17 +151,17 @@ def pairs_within(position, indptr, cand, re):
             dx = position[k, 0] - xi
             dy = position[k, 1] - yi
             d2 = dx * dx + dy * dy
-            if d2 < re2 and d2 > 0.0:
-                keep[s] = True
-                m += 1
-    pi = np.empty(m, INDEX)
-    pj = np.empty(m, INDEX)
+            kept = (d2 < re2) & (d2 > 0.0)  # branch-free, as in candidate_pairs
+            keep[s] = kept
+            m += kept
+    pi = np.empty(m + 1, INDEX)  # + 1: written one slot ahead
+    pj = np.empty(m + 1, INDEX)
     q = 0
     for i in range(n_own):
         for s in range(indptr[i], indptr[i + 1]):
-            if keep[s]:
-                pi[q], pj[q] = i, cand[s]
-                q += 1
+            pi[q], pj[q] = i, cand[s]
+            q += keep[s]
+    pi, pj = pi[:m], pj[:m]
     pdx, pr, pw = pair_geometry(pi, pj, position, re)
     return pi, pj, pdx, pr, pw
 
