@@ -311,6 +311,47 @@ def ppe_rows(i, j, coef, n_own, own_rows, row, column, dirichlet, diagonal):
 
 
 @njit(cache=True)
+def split_rows(indptr, cols, vals, first_row):
+    """CSR rows with global columns, split into PETSc's two blocks of a distributed
+    matrix: the diagonal block (columns of this rank's own rows, [first_row,
+    first_row + rows), renumbered from 0) and the off-diagonal block (the other
+    columns, global). Order within a row is kept, so sorted rows stay sorted.
+    Returns (di, dj, dv, oi, oj, ov), or a first entry of length 0 when some row
+    lacks its own diagonal (the numbering is then not this rank's contiguous range)."""
+    nrows = indptr.shape[0] - 1
+    hi = first_row + nrows
+    di = np.zeros(nrows + 1, indptr.dtype)
+    oi = np.zeros(nrows + 1, indptr.dtype)
+    for q in range(nrows):
+        mine = 0
+        has_diagonal = False
+        for s in range(indptr[q], indptr[q + 1]):
+            c = cols[s]
+            inside = (c >= first_row) & (c < hi)
+            mine += inside
+            has_diagonal |= c == first_row + q
+        if not has_diagonal:
+            return np.zeros(0, indptr.dtype), cols, vals, oi, cols, vals
+        di[q + 1] = di[q] + mine
+        oi[q + 1] = oi[q] + (indptr[q + 1] - indptr[q] - mine)
+    dj = np.empty(di[nrows], cols.dtype)
+    dv = np.empty(di[nrows])
+    oj = np.empty(oi[nrows], cols.dtype)
+    ov = np.empty(oi[nrows])
+    for q in range(nrows):
+        a, b = di[q], oi[q]
+        for s in range(indptr[q], indptr[q + 1]):
+            c = cols[s]
+            if c >= first_row and c < hi:
+                dj[a], dv[a] = c - first_row, vals[s]
+                a += 1
+            else:
+                oj[b], ov[b] = c, vals[s]
+                b += 1
+    return di, dj, dv, oi, oj, ov
+
+
+@njit(cache=True)
 def sum_rows(i, values, n_own):
     """Σ_j values_ij per owned i (np.bincount with weights, without its int64 copy
     of the int32 indices)."""

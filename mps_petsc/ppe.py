@@ -321,9 +321,11 @@ class CSRRows:
 
     symmetric = True
 
-    def __init__(self, indptr, cols, vals, rhs, n_global):
+    def __init__(self, indptr, cols, vals, rhs, n_global, first_row=None):
+        """``first_row``: the global number of this rank's first row (its rows are
+        first_row, first_row + 1, ...); None if unknown (the slower copy path)."""
         self.indptr, self.cols, self.vals = indptr, cols, vals
-        self.rhs, self.n_global = rhs, n_global
+        self.rhs, self.n_global, self.first_row = rhs, n_global, first_row
 
     @property
     def n_local(self) -> int:
@@ -333,9 +335,20 @@ class CSRRows:
         n = self.n_local
         # createAIJWithArrays: on one rank PETSc takes the arrays as they are (no copy,
         # no row-by-row insertion; 5 ms against 32 ms for createAIJ(csr=) at 1.2e6
-        # entries); on several it copies them into the diagonal and off-diagonal parts.
-        A = PETSc.Mat().createAIJWithArrays(size=((n, self.n_global), (n, self.n_global)),
-                                            csr=(self.indptr, self.cols, self.vals), comm=petsc_comm)
+        # entries). On several, one CSR with global columns is inserted row by row
+        # into the diagonal and off-diagonal blocks (MatMPIAIJSetPreallocationCSR), so
+        # the rows are split here in one compiled pass and the two blocks handed over
+        # as they are (MatCreateMPIAIJWithSplitArrays; petsc4py keeps the arrays alive
+        # with the matrix). Measured on 2 ranks, a 1e5-row lattice Laplacian of 13
+        # entries a row: 13.4 ms against 4.2 ms, the split included (1 rank: 1.6 ms;
+        # run_scripts/bench_matrix.py).
+        csr = (self.indptr, self.cols, self.vals)
+        if petsc_comm.getSize() > 1 and self.first_row is not None:
+            split = kernels.split_rows(self.indptr, self.cols, self.vals, int(self.first_row))
+            if len(split[0]):
+                csr = (split[:3], split[3:])
+        A = PETSc.Mat().createAIJWithArrays(size=((n, self.n_global), (n, self.n_global)), csr=csr,
+                                            comm=petsc_comm)
         if self.symmetric:
             A.setOption(PETSc.Mat.Option.SPD, True)
         A.assemble()
@@ -355,8 +368,8 @@ class CSRRows:
 class LinearSystem(CSRRows):
     """Local rows of −L P = −s in CSR form with global columns."""
 
-    def __init__(self, indptr, cols, vals, rhs, dirichlet_row, n_global):
-        super().__init__(indptr, cols, vals, rhs, n_global)
+    def __init__(self, indptr, cols, vals, rhs, dirichlet_row, n_global, first_row=None):
+        super().__init__(indptr, cols, vals, rhs, n_global, first_row)
         self.dirichlet_row = dirichlet_row
 
 
@@ -388,6 +401,7 @@ def assemble(pairs: Pairs, coef: np.ndarray, source: np.ndarray, unknown: np.nda
     indptr, c, v = kernels.ppe_rows(pairs.i, pairs.j, coef, n_own, own_rows, row, column, dirichlet, diagonal)
     indptr, c = indptr.astype(PETSc.IntType, copy=False), c.astype(PETSc.IntType, copy=False)
     rhs = np.where(dir_own, 0.0, -source[own_rows])
-    system = LinearSystem(indptr, c, v, rhs, dir_own, n_global)
+    first_row = int(row[own_rows[0]]) if own_rows.size else 0  # rows are numbered in a run (Simulation.number_rows)
+    system = LinearSystem(indptr, c, v, rhs, dir_own, n_global, first_row)
     system.symmetric = bool(symmetric)
     return system

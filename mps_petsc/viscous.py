@@ -158,8 +158,9 @@ def assemble(pairs: Pairs, coef: np.ndarray, velocity: np.ndarray, row: np.ndarr
     # both neighbour i, which P > 2 × halo width rules out; were they to, summing is
     # right (both copies are the same unknown), where PETSc would keep only one.
     m.sum_duplicates()
+    first_row = int(row[own_rows[0]]) if nrows else 0  # rows numbered in a run (number_fluid_rows)
     return ViscousSystem(m.indptr.astype(itype, copy=False), m.indices.astype(itype, copy=False),
-                         m.data, rhs, n_rows_global)
+                         m.data, rhs, n_rows_global, first_row)
 
 
 class ViscousSolver:
