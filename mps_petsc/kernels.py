@@ -62,18 +62,25 @@ def candidate_pairs(position, n_own, cutoff):
     (0 <= i < n_own) over all local particles j != i (owned or ghost), j ascending
     in each row. Both directions of an owned-owned pair are present; ghost rows are
     not built. Linked cells as in the thesis (§3.1 step 3), O(N), one pass: the
-    buffer is sized by the particles of the 3x3 cells around each row, a bound."""
+    buffer is sized by the particles of the cells scanned around each row, a bound.
+
+    The cells are half the cut-off wide and a row scans the 5 × 5 around its own:
+    an area of 6.25 cut-off² instead of the 9 of cells as wide as the cut-off, so
+    about 30 % fewer distance tests (measured: the 1e5 lattice 23.4 -> 18.5 ms).
+    Where _cells widens the cells (few particles in a large box) the scan reaches
+    ceil(cutoff / h) cells each way."""
     indptr = np.zeros(n_own + 1, np.int64)
     if n_own == 0 or position.shape[0] < 2:
         return indptr, np.zeros(0, INDEX)
-    order, start, x0, y0, h, nx, ny = _cells(position, cutoff)
+    order, start, x0, y0, h, nx, ny = _cells(position, 0.5 * cutoff)
+    reach = int(np.ceil(cutoff / h))  # |x_j - x_i| < cutoff <= reach h: within reach cells
     bound = 0
     for i in range(n_own):
         cx = int((position[i, 0] - x0) / h)
         cy = int((position[i, 1] - y0) / h)
-        for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
+        for ax in range(max(cx - reach, 0), min(cx + reach + 1, nx)):
             c0 = ax * ny
-            bound += start[c0 + min(cy + 2, ny)] - start[c0 + max(cy - 1, 0)]
+            bound += start[c0 + min(cy + reach + 1, ny)] - start[c0 + max(cy - reach, 0)]
     cols = np.empty(bound, INDEX)  # the write below lands at q <= (tests so far) < bound
     # Positions in cell order: the inner loop below then reads memory in sequence.
     sx = np.empty(order.shape[0])
@@ -88,10 +95,10 @@ def candidate_pairs(position, n_own, cutoff):
         cx = int((xi - x0) / h)
         cy = int((yi - y0) / h)
         row0 = q
-        for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
+        for ax in range(max(cx - reach, 0), min(cx + reach + 1, nx)):
             c0 = ax * ny
-            # the cells (ax, cy-1..cy+1) are contiguous in ``order``
-            for s in range(start[c0 + max(cy - 1, 0)], start[c0 + min(cy + 2, ny)]):
+            # the cells (ax, cy-reach..cy+reach) are contiguous in ``order``
+            for s in range(start[c0 + max(cy - reach, 0)], start[c0 + min(cy + reach + 1, ny)]):
                 dx = sx[s] - xi
                 dy = sy[s] - yi
                 k = order[s]
@@ -349,6 +356,21 @@ def split_rows(indptr, cols, vals, first_row):
                 oj[b], ov[b] = c, vals[s]
                 b += 1
     return di, dj, dv, oi, oj, ov
+
+
+@njit(cache=True)
+def inside_boxes(position, flag, lo, hi):
+    """Per particle: ``flag`` and strictly inside one of the boxes (lo[b], hi[b])."""
+    n = position.shape[0]
+    out = np.zeros(n, np.bool_)
+    for k in range(n):
+        if flag[k]:
+            x, y = position[k, 0], position[k, 1]
+            for b in range(lo.shape[0]):
+                if x > lo[b, 0] and x < hi[b, 0] and y > lo[b, 1] and y < hi[b, 1]:
+                    out[k] = True
+                    break
+    return out
 
 
 @njit(cache=True)

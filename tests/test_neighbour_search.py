@@ -63,10 +63,12 @@ def test_pairs_are_the_brute_force_set(name, position, l0, own_fraction):
 
 
 def test_far_flung_particles_widen_the_cells():
-    """The far-flung cloud does make the grid coarser, so the test above covers that path."""
+    """The far-flung cloud does make candidate_pairs' grid coarser than its half
+    cut-off cells (so the scan's reach changes), and the test above covers that path."""
     _, position, l0 = list(clouds())[2]
-    h = kernels._cells(np.ascontiguousarray(position), 2.4 * l0)[4]
-    assert h > 2.4 * l0
+    cutoff = 2.4 * l0
+    h = kernels._cells(np.ascontiguousarray(position), 0.5 * cutoff)[4]
+    assert h > 0.5 * cutoff
 
 
 def test_empty_and_single():
