@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels
 from .neighbours import Pairs
 from .particles import FLUID
 
@@ -41,11 +42,12 @@ def close_pairs(pairs: Pairs, kind: np.ndarray, l0: float, distance: float,
     r_ij < solid_distance·l0 when j is a wall, dummy or body particle (``None``: the
     same distance); a small list, taken early so the full pair list can be freed
     before the collision runs."""
-    if solid_distance is None:
-        limit = distance * l0
-    else:  # a per-pair limit only where it differs
-        limit = np.where(kind[pairs.j] == FLUID, distance * l0, solid_distance * l0)
-    return pairs.subset((pairs.r < limit) & (kind[pairs.i] == FLUID))
+    solid = distance if solid_distance is None else solid_distance
+    # One compiled pass for the mask (numpy's form gathered kind at i and j over the
+    # whole list and made three temporaries of its length: 8.7 ms a step at 1e5).
+    mask = kernels.close_mask(pairs.i, pairs.j, pairs.r, np.ascontiguousarray(kind, dtype=np.int8),
+                              FLUID, distance * l0, solid * l0)
+    return pairs.subset(mask)
 
 
 def collide(close: Pairs, velocity: np.ndarray, kind: np.ndarray, restitution: float) -> np.ndarray:

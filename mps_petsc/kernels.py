@@ -359,6 +359,17 @@ def split_rows(indptr, cols, vals, first_row):
 
 
 @njit(cache=True)
+def close_mask(i, j, r, kind, fluid, limit_fluid, limit_solid):
+    """Per pair: kind[i] is ``fluid`` and r < the limit for j's kind (``limit_fluid``
+    for a fluid j, ``limit_solid`` for any other)."""
+    out = np.empty(i.shape[0], np.bool_)
+    for s in range(i.shape[0]):
+        limit = limit_fluid if kind[j[s]] == fluid else limit_solid
+        out[s] = (kind[i[s]] == fluid) & (r[s] < limit)
+    return out
+
+
+@njit(cache=True)
 def inside_boxes(position, flag, lo, hi):
     """Per particle: ``flag`` and strictly inside one of the boxes (lo[b], hi[b])."""
     n = position.shape[0]
