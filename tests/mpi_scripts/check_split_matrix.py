@@ -10,6 +10,7 @@ the same A·x to the bit; rank 0 prints "ok" when every rank agrees.
 usage: check_split_matrix.py SIDE
 """
 
+import os
 import sys
 
 import numpy as np
@@ -18,24 +19,8 @@ from petsc4py import PETSc
 from mps_petsc.parallel import abort_on_error, world
 from mps_petsc.ppe import CSRRows
 
-
-def lattice_rows(side, lo, hi):
-    rows = np.arange(lo, hi)
-    ix, iy = rows // side, rows % side
-    cols = [rows]
-    for a in range(-2, 3):
-        for b in range(-2, 3):
-            if 0 < a * a + b * b <= 2.1**2:
-                jx, jy = ix + a, iy + b
-                ok = (jx >= 0) & (jx < side) & (jy >= 0) & (jy < side)
-                cols.append(np.where(ok, jx * side + jy, -1))
-    table = np.sort(np.stack(cols, axis=1), axis=1) if len(rows) else np.zeros((0, 13), np.int64)
-    keep = table >= 0
-    counts = keep.sum(axis=1)
-    indptr = np.concatenate([[0], np.cumsum(counts)]).astype(PETSc.IntType)
-    c = table[keep].astype(PETSc.IntType)
-    v = np.where(c == np.repeat(rows, counts), 12.5, -1.0) + 1e-3 * c  # entries tell columns apart
-    return indptr, c, v
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "run_scripts"))
+from bench_matrix import lattice_rows  # noqa: E402  (the benchmark's rows: one generator for both)
 
 
 def main(comm):
@@ -50,6 +35,7 @@ def main(comm):
     bounds = np.concatenate([[0], np.round(np.cumsum(weights) / weights.sum() * n_global)]).astype(int)
     lo, hi = int(bounds[rank]), int(bounds[rank + 1])
     indptr, cols, vals = lattice_rows(side, lo, hi)
+    vals = vals + 1e-3 * cols  # entries that tell the columns apart
     x_local = np.cos(np.arange(lo, hi, dtype=float))
     products, good = [], True
     for first_row in (None, lo):
