@@ -13,15 +13,20 @@ import numpy as np
 import pytest
 
 from conftest import CASES
-from mps_petsc import geometry
+from mps_petsc import geometry, kernels
 from mps_petsc.config import load_case
 from mps_petsc.particles import FLUID
 from mps_petsc.stability import _solid_regions
 
 
 def _inside(boxes, x):
-    """The check's own test: strictly inside any box."""
-    return np.any([np.all((x > lo) & (x < hi), axis=-1) for lo, hi, _ in boxes], axis=0)
+    """The check's own test (kernels.inside_boxes, as Checks.penetration calls it):
+    a fluid particle at ``x`` strictly inside any box."""
+    points = np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64)
+    lo = np.array([b[0] for b in boxes], dtype=np.float64).reshape(-1, 2)
+    hi = np.array([b[1] for b in boxes], dtype=np.float64).reshape(-1, 2)
+    inside = kernels.inside_boxes(points, np.ones(len(points), bool), lo, hi)
+    return inside[0] if np.ndim(x) == 1 else inside
 
 
 @pytest.mark.parametrize("name", ["dam_break.yaml", "spheric_test6_re100.yaml"])
