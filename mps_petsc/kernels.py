@@ -359,6 +359,54 @@ def split_rows(indptr, cols, vals, first_row):
 
 
 @njit(cache=True)
+def lumped_rows(indptr, cols, vals, first_row, threshold):
+    """CSR rows with the small off-diagonal entries lumped onto the diagonal: every
+    off-diagonal v with |v| < ``threshold`` is dropped and added to its row's
+    diagonal (the entry at column first_row + q of row q), so each row keeps its sum.
+    Order within a row is kept. Returns (indptr, cols, vals), or an indptr of length 0
+    when some row lacks its own diagonal (the numbering is then not this rank's
+    contiguous range).
+
+    Why the sum: the PPE's interior rows sum to zero (A·1 = 0 away from the Dirichlet
+    rows), and that smooth mode is what an AMG preconditioner must capture; dropping
+    entries without lumping them breaks it (measured on the 1e5 dam break's first
+    least-squares PPE: GMRES with BoomerAMG on the dropped matrix did not converge in
+    500 iterations, with the lumped one in 10; docs/results/performance.md). With
+    the original Laplacian's symmetric rows and a threshold that depends on neither
+    row, the lumped matrix is symmetric, its off-diagonals are ≤ 0 and its row sums
+    unchanged (≥ 0): weakly diagonally dominant, so positive (semi-)definite as A."""
+    nrows = indptr.shape[0] - 1
+    out_ptr = np.zeros(nrows + 1, indptr.dtype)
+    for q in range(nrows):
+        kept = 0
+        has_diagonal = False
+        for s in range(indptr[q], indptr[q + 1]):
+            diagonal = cols[s] == first_row + q
+            has_diagonal |= diagonal
+            kept += diagonal | (abs(vals[s]) >= threshold)
+        if not has_diagonal:
+            return np.zeros(0, indptr.dtype), cols, vals
+        out_ptr[q + 1] = out_ptr[q] + kept
+    out_cols = np.empty(out_ptr[nrows], cols.dtype)
+    out_vals = np.empty(out_ptr[nrows])
+    for q in range(nrows):
+        at = out_ptr[q]
+        lumped = 0.0
+        where = at
+        for s in range(indptr[q], indptr[q + 1]):
+            c, v = cols[s], vals[s]
+            if c == first_row + q:
+                where = at
+            elif abs(v) < threshold:
+                lumped += v
+                continue
+            out_cols[at], out_vals[at] = c, v
+            at += 1
+        out_vals[where] += lumped
+    return out_ptr, out_cols, out_vals
+
+
+@njit(cache=True)
 def close_mask(i, j, r, kind, fluid, limit_fluid, limit_solid):
     """Per pair: kind[i] is ``fluid`` and r < the limit for j's kind (``limit_fluid``
     for a fluid j, ``limit_solid`` for any other)."""

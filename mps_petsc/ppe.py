@@ -137,6 +137,7 @@ class PressureSolver:
         self.last_reason = 0
         self.last_setup = True  # whether the last solve built its preconditioner
         self.setup_every = max(1, PETSc.Options().getInt(self.prefix + "pc_setup_every", 1))
+        self.lump_tol = PETSc.Options().getReal(self.prefix + "pmat_lump_tol", 0.0)
         self._age = None  # solves since the last set-up; None: set up at the next one
         self._layout = None  # (row ranges of all ranks, singular) at the last set-up
 
@@ -253,11 +254,22 @@ class PressureSolver:
         if self._age is None or self._age >= self.setup_every:
             self.ksp.reset()
 
+    def _preconditioning_matrix(self, system: "LinearSystem") -> "PETSc.Mat | None":
+        """The matrix the preconditioner is built from: ``system``'s rows with the
+        off-diagonal entries below τ·d lumped onto the diagonal (``kernels.lumped_rows``;
+        τ = ``-ppe_pmat_lump_tol``, d the lattice diagonal of the Dirichlet rows), or
+        None for A itself (τ = 0, or a direct solve). The same answer on every rank. The KSP still solves A x = b to its tolerance; only the preconditioner
+        is cheaper to build and to apply."""
+        if self.lump_tol <= 0.0 or system.indptr is None:
+            return None
+        if self.ksp.getType() == PETSc.KSP.Type.PREONLY:  # P⁻¹ is the answer there: it must be A's
+            return None
+        return system.lumped(self.lump_tol * system.scale).matrix(self.comm)
+
     def solve(self, system: "LinearSystem", guess: np.ndarray) -> np.ndarray:
         """P from ``system``; its CSR arrays are released once PETSc holds its copy
         (memory: they would otherwise sit beside the matrix and the AMG hierarchy)."""
         A = system.matrix(self.comm)
-        system.release()
         b = A.createVecRight()
         x = A.createVecRight()
         b.setArray(system.rhs)
@@ -291,12 +303,15 @@ class PressureSolver:
         # a set-up step gets a fresh KSP from the options (on every rank: a collective
         # call); the steps between keep the KSP and its preconditioner.
         self.last_setup = self._setup_due(A, nullspace is not None)
+        P = None
         if self.last_setup:
             self.ksp.destroy()
             self.ksp = self._new_ksp(singular=nullspace is not None)
+            P = self._preconditioning_matrix(system)
         else:
             self.ksp.getPC().setReusePreconditioner(True)
-        self.ksp.setOperators(A)
+        system.release()
+        self.ksp.setOperators(A, A if P is None else P)
         self.ksp.solve(b, x)
         self.last_iterations = self.ksp.getIterationNumber()
         self.last_reason = int(self.ksp.getConvergedReason())
@@ -306,6 +321,8 @@ class PressureSolver:
             nullspace.destroy()
         out = x.getArray().copy()
         A.destroy(), b.destroy(), x.destroy()
+        if P is not None:
+            P.destroy()
         if self.last_reason < 0:
             name = REASONS.get(self.last_reason, str(self.last_reason))
             raise SolverError(f"pressure solve diverged: {name} ({self.last_reason}) after "
@@ -354,6 +371,20 @@ class CSRRows:
         A.assemble()
         return A
 
+    def lumped(self, threshold: float) -> "CSRRows":
+        """These rows with every off-diagonal entry below ``threshold`` in magnitude
+        lumped onto the diagonal (``kernels.lumped_rows``: row sums kept). Where the
+        rows are not this rank's contiguous range from ``first_row`` they come back
+        as they are (every rank still gets rows: the matrix is a collective)."""
+        indptr, cols, vals = self.indptr, self.cols, self.vals
+        if self.first_row is not None:
+            lumped = kernels.lumped_rows(indptr, cols, vals, int(self.first_row), float(threshold))
+            if len(lumped[0]):
+                indptr, cols, vals = lumped
+        rows = CSRRows(indptr, cols, vals, self.rhs, self.n_global, self.first_row)
+        rows.symmetric = self.symmetric
+        return rows
+
     def release(self) -> None:
         """Drop the CSR arrays (after :meth:`matrix`); ``rhs`` stays."""
         self.indptr = self.cols = self.vals = None
@@ -368,9 +399,12 @@ class CSRRows:
 class LinearSystem(CSRRows):
     """Local rows of −L P = −s in CSR form with global columns."""
 
-    def __init__(self, indptr, cols, vals, rhs, dirichlet_row, n_global, first_row=None):
+    def __init__(self, indptr, cols, vals, rhs, dirichlet_row, n_global, first_row=None, scale=1.0):
+        """``scale``: the size of an interior row's diagonal (the lattice's), against
+        which ``-ppe_pmat_lump_tol`` is read."""
         super().__init__(indptr, cols, vals, rhs, n_global, first_row)
         self.dirichlet_row = dirichlet_row
+        self.scale = float(scale)
 
 
 def assemble(pairs: Pairs, coef: np.ndarray, source: np.ndarray, unknown: np.ndarray,
@@ -402,6 +436,6 @@ def assemble(pairs: Pairs, coef: np.ndarray, source: np.ndarray, unknown: np.nda
     indptr, c = indptr.astype(PETSc.IntType, copy=False), c.astype(PETSc.IntType, copy=False)
     rhs = np.where(dir_own, 0.0, -source[own_rows])
     first_row = int(row[own_rows[0]]) if own_rows.size else 0  # rows are numbered in a run (Simulation.number_rows)
-    system = LinearSystem(indptr, c, v, rhs, dir_own, n_global, first_row)
+    system = LinearSystem(indptr, c, v, rhs, dir_own, n_global, first_row, scale=diagonal)
     system.symmetric = bool(symmetric)
     return system
