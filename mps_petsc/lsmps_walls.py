@@ -116,6 +116,32 @@ def solid_rows(kind: np.ndarray, dummies: bool = False) -> np.ndarray:
     return solid | (kind == DUMMY) if dummies else solid
 
 
+def dry_solid(pairs: Pairs, kind: np.ndarray) -> np.ndarray:
+    """The owned particles of ``pairs`` (the PPE pairs at r*) that are not fluid and
+    have no fluid neighbour: with ``scheme.dry_solid_rows: dirichlet`` their rows are
+    P = 0 (Dirichlet) instead of their neighbours' mean (:func:`extrapolated_rows`).
+
+    No fluid row reads their pressure: a fluid row and a fluid particle's gradient fit
+    read pairs within r_e, and such a particle is beyond r_e of every fluid particle
+    (r_ij = r_ji); the extrapolated wall rows read the fluid only. So the fluid's
+    pressure is the same either way (measured below: to 5e-15 of max |P|), and P = 0
+    (air, or a wall's inside) is what the output shows for them. Why not the mean: the
+    walls above the water form a strip of such rows, up to the tank's height, joined
+    to the rest of the system at its foot only; its slowest mode, a near-constant
+    pressure along the strip, has an eigenvalue of order (l0/H)² of the others', and
+    GMRES(30) with BoomerAMG stalls on it. Measured: the dam break with the lsmps
+    preset at l0 = 3 mm (Δt = 2.5e-4 s) stopped at t = 0.188 s, step 754, with
+    DIVERGED_BREAKDOWN after 60 iterations (true residual stalled at 1.5 % of
+    ||b||); that step's matrix has its smallest singular vector on 1 076 wall and
+    dummy rows of the far wall, x = 0.67–0.87 m, y up to 0.6 m; with the 1 899 dry
+    solid rows of that step P = 0 the same solver converges in 8 iterations and the
+    fluid rows' pressure (direct solve) moves by 2e-11 Pa of max |P| = 4.3 kPa
+    (docs/lsmps.md)."""
+    n_own = pairs.n_own
+    wet = np.bincount(pairs.i[kind[pairs.j] == FLUID], minlength=n_own)[:n_own] > 0
+    return (kind[:n_own] != FLUID) & ~wet
+
+
 def fluid_side(pairs: Pairs, kind: np.ndarray, velocity: np.ndarray, dummies: bool = False) -> FluidSide:
     """m_i ∝ Σ_{j fluid} w_ij (x_j − x_i) and ū*_i = Σ_{j fluid} w_ij u*_j / Σ w_ij of
     the owned wall and body particles of ``pairs`` (the PPE pairs at r*; dummies too
@@ -208,7 +234,9 @@ def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: 
     w_wk (a_ij = k w_ij / Σ w, s_i = 0: the original MPS row, normalised, a
     diagonally dominant row that keeps the system well posed; the least-squares row
     of such a particle, fitted over three or more wall layers alone, made GMRES
-    diverge in the first step, measured)."""
+    diverge in the first step, measured). With ``scheme.dry_solid_rows: dirichlet``
+    (the preset's) those rows are Dirichlet rows (P = 0) before they get here
+    (:func:`dry_solid`), and a Dirichlet row is left as it is."""
     n_own = pairs.n_own
     solid = solid_rows(kind[:n_own], dummies)
     g = np.asarray(gravity, dtype=np.float64)
