@@ -79,3 +79,23 @@ def test_refused_with_the_thesis_wall_rows():
 
     with pytest.raises(CaseError, match="dry_solid_rows"):
         load_case(CASES / "dam_break.yaml", ["scheme.dry_solid_rows=dirichlet"])
+
+
+def test_a_closed_domain_keeps_the_mean_rows(tmp_path):
+    """SPHERIC Test 6 (a closed box, no free surface) with the preset, D/l0 = 10, 20
+    steps: with no free-surface row the dry rows stay their neighbours' mean (the
+    fluid's block would otherwise be singular beside Dirichlet rows it does not read),
+    so `dirichlet` and `mean` are the same run, bit for bit."""
+    from mps_petsc import load
+
+    snaps = {}
+    for mode in ("mean", "dirichlet"):
+        out = tmp_path / mode
+        proc = run_program([CASES / "spheric_test6_re100.yaml", "scheme.preset=lsmps", "particles.spacing=0.1",
+                            "time.max_steps=20", "output.every=0.2", f"scheme.dry_solid_rows={mode}",
+                            f"output.dir={out}"], timeout=300)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        snaps[mode] = load(out).snapshot(-1)
+    assert snaps["mean"].time > 0
+    for field in ("position", "velocity", "pressure"):
+        assert np.array_equal(snaps["mean"][field], snaps["dirichlet"][field]), field
