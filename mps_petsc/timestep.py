@@ -82,7 +82,6 @@ class StepState:
     wall_side: object = None  # lsmps_walls.FluidSide of the wall rows (scheme.wall_condition: neumann)
     grad_c: np.ndarray | None = None  # ∇C at r*, all pairs (shifting on)
     pins: ppe_blocks.Pins | None = None  # the PPE's blocks with no Dirichlet row, pinned
-    dry_rows: bool = False  # solid rows with no fluid neighbour are Dirichlet this step (scheme.dry_solid_rows)
 
     def take(self, name: str):
         """The field ``name``, which the state then forgets (its last use)."""
@@ -334,18 +333,10 @@ def _free_surface(sim, st: StepState, ppe_pairs: Pairs) -> None:
         free_surface = (n_test < sch.beta * n0_test) | (st.fluid & (count < sch.min_neighbours * ref.count0))
         if sch.surface_centroid is not None:  # a one-sided neighbourhood whose pnd a compression made full
             free_surface |= st.fluid & (st.take("centroid") > sch.surface_centroid)
-        dry = False
         if sch.fluid_side_walls:  # walls take the fluid's rows (lsmps_walls), above the water too: no P = 0 kink
             free_surface &= st.fluid
-            # P = 0 where no fluid row or fit reads P (lsmps_walls.dry_solid). Not in a
-            # closed domain (no free-surface row on any rank): there the fluid's rows
-            # would form a singular block beside Dirichlet rows it does not read, and the
-            # solver's constant null space (module ppe) is for a system without any.
-            if sch.dry_solid_rows == "dirichlet" and sim.comm.any(bool(free_surface.any())):
-                dry = lsmps_walls.dry_solid(ppe_pairs, st.kind)
-                st.dry_rows = True
         ps["free_surface"][:n_own] = free_surface & st.carries_p[:n_own]
-        ps["dirichlet"] = (free_surface | isolated | dry) & st.carries_p[:n_own]
+        ps["dirichlet"] = (free_surface | isolated) & st.carries_p[:n_own]
 
 
 DIV_VELOCITY = "divergence_velocity"  # per-step field: u* of the fluid, ū* at wall rows
@@ -394,11 +385,8 @@ def _lattice_n0_cached(l0: float, ratio: float, lattice: str) -> float:
 def _pin_isolated_blocks(sim, st: StepState, ppe_pairs: Pairs, halo: Halo, info: StepInfo) -> None:
     """PPE blocks with no Dirichlet row (a singular matrix) get one pinned row each
     (module ppe_blocks; its block labels cross ranks through ``halo``)."""
-    unknown = st.carries_p
-    if st.dry_rows:  # the dry solid rows are read by no other row: they reach no block (lsmps_walls.dry_solid)
-        unknown = unknown & ~((st.kind != FLUID) & sim.particles["dirichlet"])
     with phase("mps:pnd"):
-        st.pins = ppe_blocks.pin_rows(sim.particles, ppe_pairs, unknown, sim.comm, halo)
+        st.pins = ppe_blocks.pin_rows(sim.particles, ppe_pairs, st.carries_p, sim.comm, halo)
         info.pinned_blocks = st.pins.n_pinned
 
 
@@ -428,18 +416,24 @@ def _assemble(sim, st: StepState, ppe_pairs: Pairs):
     source, and the Dirichlet rows of ``dirichlet``."""
     ps, ref = sim.particles, sim.ref
     lap, source = st.take("lap"), _source(sim, st, ppe_pairs)
+    extra = None
     if sim.scheme.wall_condition == "extrapolated":  # P_w from the fluid's P (Adami et al. 2012)
-        lap, source, _ = lsmps_walls.extrapolated_rows(ppe_pairs, lap, source, st.kind, ps["dirichlet"],
+        lap, source, wet = lsmps_walls.extrapolated_rows(ppe_pairs, lap, source, st.kind, ps["dirichlet"],
                                                        sim.physics.gravity, sim.physics.density,
                                                        2.0 * ops.DIM / ref.lam, sim.scheme.dummy_pressure,
                                                        sim.scheme.wall_normal_velocity, st.wall_side,
                                                        ps["velocity"], sim.dt)
+        # the dry solid rows damped, where a free surface fixes the level (lsmps_walls.dry_row_diagonal)
+        n_own = st.n_own
+        if sim.scheme.dry_row_damping > 0 and sim.comm.any(bool(ps["free_surface"][:n_own].any())):
+            extra = lsmps_walls.dry_row_diagonal(st.kind, wet, ps["dirichlet"], n_own,
+                                                 sim.scheme.dry_row_damping, 2.0 * ops.DIM / ref.lam)
     elif sim.scheme.wall_condition == "neumann":  # wall rows: ∂P/∂m through the least-squares fit
         lap, source, _ = lsmps_walls.neumann_rows(ppe_pairs, lap, source, st.take("wall_side"), ps["velocity"],
                                                   ps["dirichlet"], ref, sim.physics.density, sim.dt)
     return assemble(ppe_pairs, lap, source, st.carries_p, ps["dirichlet"],
                     ps["ppe_row"], sim.n_rows_global, diagonal=2.0 * ops.DIM / ref.lam,
-                    symmetric=sim.scheme.symmetric_ppe)
+                    symmetric=sim.scheme.symmetric_ppe, extra_diagonal=extra)
 
 
 def _source(sim, st: StepState, ppe_pairs: Pairs) -> np.ndarray:
