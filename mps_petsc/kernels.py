@@ -265,12 +265,12 @@ def laplacian_vector(i, j, coef, phi, n_own):
 
 
 @njit(cache=True)
-def ppe_rows(i, j, coef, n_own, own_rows, row, column, dirichlet, diagonal, extra):
+def ppe_rows(i, j, coef, n_own, own_rows, row, column, dirichlet, diagonal):
     """CSR rows of −L (module :mod:`mps_petsc.ppe`): for each owned unknown a (global
-    row row[a]), the diagonal Σ_j a_ij + extra[a] (``diagonal`` on a Dirichlet row;
-    ``extra`` of length 0: none) and −a_ij at column[j] for each j with column[j] >= 0
-    (column = row for non-Dirichlet unknowns, −1 otherwise) of a non-Dirichlet row;
-    columns ascending. Pairs must be grouped by i (CSR order)."""
+    row row[a]), the diagonal Σ_j a_ij (``diagonal`` on a Dirichlet row) and −a_ij at
+    column[j] for each j with column[j] >= 0 (column = row for non-Dirichlet
+    unknowns, −1 otherwise) of a non-Dirichlet row; columns ascending. Pairs must be
+    grouped by i (CSR order)."""
     nrows = own_rows.shape[0]
     first = np.full(n_own, -1, np.int64)  # pair range [first, last) of each owned i
     last = np.zeros(n_own, np.int64)
@@ -296,8 +296,6 @@ def ppe_rows(i, j, coef, n_own, own_rows, row, column, dirichlet, diagonal, extr
         if first[a] >= 0:
             for s in range(first[a], last[a]):
                 diag += coef[s]
-        if extra.shape[0]:
-            diag += extra[a]
         cols[at] = row[a]
         vals[at] = diagonal if dirichlet[a] else diag
         k = at + 1

@@ -116,40 +116,6 @@ def solid_rows(kind: np.ndarray, dummies: bool = False) -> np.ndarray:
     return solid | (kind == DUMMY) if dummies else solid
 
 
-def dry_row_diagonal(kind: np.ndarray, wet: np.ndarray, dirichlet: np.ndarray, n_own: int,
-                     damping: float, scale: float) -> np.ndarray:
-    """ε k per owned solid row with no fluid neighbour (not ``wet``, the third result of
-    :func:`extrapolated_rows`; not Dirichlet), 0 elsewhere: added to the diagonal, it
-    turns such a row's mean, P_w = Σ w P / Σ w, into (1 + ε) P_w = Σ w P / Σ w
-    (``scheme.dry_row_damping`` = ε, k = ``scale``; :func:`extrapolated_rows`, with
-    ``dummies``).
-
-    No fluid row reads these rows' pressure: a fluid row and a fluid particle's
-    gradient fit read pairs within r_e, such a particle is beyond r_e of every fluid
-    particle (r_ij = r_ji), and the wet wall rows read the fluid only. So the fluid's
-    pressure is the same whatever ε (tests/test_dry_solid_rows.py: 8e-13 of max |P|),
-    and only the dry rows' own values change: the wet walls' pressure, decaying over
-    a few spacings into the dry walls instead of carried along them.
-
-    Why: with the plain mean, the walls above the water form a strip of such rows as
-    tall as the tank, joined to the rest of the system at its foot only. Its slowest
-    mode, a near-constant pressure along the strip, has an eigenvalue of order (l0/H)²
-    of the others', and GMRES(30) with BoomerAMG stalls on it. Measured: the dam break
-    with the lsmps preset at l0 = 3 mm (Δt = 2.5e-4 s) stopped at t = 0.188 s, step
-    754, with DIVERGED_BREAKDOWN after 60 iterations (true residual stalled at 1.5 %
-    of ||b||). That step's matrix has its smallest singular vector on 1 076 wall and
-    dummy rows of the far wall, x = 0.67–0.87 m, y up to 0.6 m. With its 2 092 dry rows
-    damped by ε = 0.05, 0.1 or 0.3, the same GMRES + BoomerAMG converges in 8
-    iterations. P = 0 on those rows (Dirichlet) converged too on that matrix, but broke
-    BoomerAMG's HMIS + ext+i set-up on another (6 mm, surface rule, seed 3, step 422:
-    DIVERGED_BREAKDOWN, where the mean rows and the damped ones take 8 iterations).
-    In a closed domain (no free surface) the caller leaves ε at 0, because there the
-    fluid's block is singular on its own, and the damped rows would take the constant
-    out of the system's null space (module ppe)."""
-    solid = (kind[:n_own] != FLUID) & ~wet & ~dirichlet[:n_own]
-    return np.where(solid, damping * scale, 0.0)
-
-
 def fluid_side(pairs: Pairs, kind: np.ndarray, velocity: np.ndarray, dummies: bool = False) -> FluidSide:
     """m_i ∝ Σ_{j fluid} w_ij (x_j − x_i) and ū*_i = Σ_{j fluid} w_ij u*_j / Σ w_ij of
     the owned wall and body particles of ``pairs`` (the PPE pairs at r*; dummies too
@@ -242,8 +208,7 @@ def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: 
     w_wk (a_ij = k w_ij / Σ w, s_i = 0: the original MPS row, normalised, a
     diagonally dominant row that keeps the system well posed; the least-squares row
     of such a particle, fitted over three or more wall layers alone, made GMRES
-    diverge in the first step, measured). ``scheme.dry_row_damping`` (the preset's
-    0.1) adds ε k to those rows' diagonal (:func:`dry_row_diagonal`)."""
+    diverge in the first step, measured)."""
     n_own = pairs.n_own
     solid = solid_rows(kind[:n_own], dummies)
     g = np.asarray(gravity, dtype=np.float64)

@@ -60,7 +60,6 @@ class Scheme:
     shifting: dict | None = None  # scheme.shifting when enabled (module shifting), else None
     wall_condition: str = "ppe"  # ppe | neumann | extrapolated: the wall rows (module lsmps_walls)
     dummy_pressure: bool = False  # dummies carry the wall rows' pressure too (lsmps_walls; lsmps preset)
-    dry_row_damping: float = 0.0  # ε: (1 + ε) P_w = mean at solid rows with no fluid neighbour (lsmps_walls)
     surface_gradient: str = "fit"  # fit | first_order: ∇P in the free-surface band (timestep._gradient)
     wall_normal_velocity: str = "none"  # none | approach | full: the extrapolated wall rows' u·n term (lsmps_walls)
     wall_divergence: str = "fluid_mean"  # fluid_mean | normal: the wall rows' velocity in ∇·u* (lsmps_walls)
@@ -102,7 +101,6 @@ class Scheme:
             shifting=dict(s["shifting"]) if s["shifting"]["enabled"] else None,
             wall_condition=s["wall_condition"],
             dummy_pressure=s["dummy_pressure"],
-            dry_row_damping=s["dry_row_damping"],
             surface_gradient=s["surface_gradient"],
             wall_normal_velocity=s["wall_normal_velocity"],
             wall_divergence=s["wall_divergence"],

@@ -409,7 +409,7 @@ class LinearSystem(CSRRows):
 
 def assemble(pairs: Pairs, coef: np.ndarray, source: np.ndarray, unknown: np.ndarray,
              dirichlet: np.ndarray, row: np.ndarray, n_global: int, diagonal: float,
-             symmetric: bool = True, extra_diagonal: np.ndarray | None = None) -> LinearSystem:
+             symmetric: bool = True) -> LinearSystem:
     """Build this rank's rows of the PPE.
 
     The rows are those of i's own coefficients whatever their symmetry: row i is
@@ -423,9 +423,7 @@ def assemble(pairs: Pairs, coef: np.ndarray, source: np.ndarray, unknown: np.nda
     ``pairs``/``coef``: Laplacian pairs among particles that carry a pressure, with
     a_ij; ``source``: s_i per owned particle; ``unknown``: per local particle (owned +
     ghost), true for PPE particles; ``dirichlet``: per local particle; ``row``: global
-    row of every local PPE particle; ``diagonal``: the value of a Dirichlet row;
-    ``extra_diagonal``: per owned particle, added to its row's diagonal (None: none;
-    the damped rows of lsmps_walls.dry_row_diagonal).
+    row of every local PPE particle; ``diagonal``: the value of a Dirichlet row.
     """
     n_own = pairs.n_own
     own_rows = np.nonzero(unknown[:n_own])[0]
@@ -434,8 +432,7 @@ def assemble(pairs: Pairs, coef: np.ndarray, source: np.ndarray, unknown: np.nda
     # and −a_ij for each non-Dirichlet unknown j of a non-Dirichlet row i, columns
     # ascending. The caller makes a row with no pressure-carrying neighbour Dirichlet.
     column = np.where(unknown & ~dirichlet, row, -1)  # one gather per pair in the kernel
-    extra = np.zeros(0) if extra_diagonal is None else np.ascontiguousarray(extra_diagonal, dtype=np.float64)
-    indptr, c, v = kernels.ppe_rows(pairs.i, pairs.j, coef, n_own, own_rows, row, column, dirichlet, diagonal, extra)
+    indptr, c, v = kernels.ppe_rows(pairs.i, pairs.j, coef, n_own, own_rows, row, column, dirichlet, diagonal)
     indptr, c = indptr.astype(PETSc.IntType, copy=False), c.astype(PETSc.IntType, copy=False)
     rhs = np.where(dir_own, 0.0, -source[own_rows])
     first_row = int(row[own_rows[0]]) if own_rows.size else 0  # rows are numbered in a run (Simulation.number_rows)

@@ -8,8 +8,7 @@ the viscous term) and divergence over r < 3.1 l0, the Δt-independent divergence
 source (sources.DivergenceRelaxed), negative pressure allowed, no collision model,
 the free-surface test on the pnd of r_e = 2.1 l0 (``free_surface.radius``, see
 model.Scheme), wall rows extrapolated from the fluid, dummies included
-(``dummy_pressure``, mps_petsc.lsmps_walls), the rows of solid particles with no fluid
-neighbour damped (``dry_row_damping``, lsmps_walls), with the fluid's normal velocity
+(``dummy_pressure``, mps_petsc.lsmps_walls), with the fluid's normal velocity
 (``wall_normal_velocity: full``, lsmps_walls), the MPS row where a least-squares PPE
 row's sum is below 0.25 of the MPS row's (``row_sum_min``, lsmps.positive_rows), the
 collision model at 0.5 l0, against walls too (mps_petsc.collision; docs/lsmps.md, "The dam break"),
@@ -52,7 +51,6 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.shifting.enabled": False,
         "scheme.wall_condition": "ppe",
         "scheme.dummy_pressure": False,
-        "scheme.dry_row_damping": 0.0,
         "scheme.surface_gradient": "fit",
         "scheme.wall_normal_velocity": "none",
         "scheme.wall_divergence": "fluid_mean",
@@ -75,7 +73,6 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.shifting.enabled": True,
         "scheme.wall_condition": "extrapolated",
         "scheme.dummy_pressure": True,
-        "scheme.dry_row_damping": 0.1,
         "scheme.surface_gradient": "first_order",
         "scheme.wall_normal_velocity": "full",
         "scheme.wall_divergence": "fluid_mean",
@@ -97,10 +94,6 @@ def scheme_keys() -> dict:
         # dummies carry the extrapolated wall pressure too, so that the fluid's fits near a
         # wall see as many pressure-carrying layers as inside (module lsmps_walls)
         "dummy_pressure": Leaf("bool", False),
-        # ε: the rows of wall, body and dummy particles with no fluid neighbour, their
-        # neighbours' mean with dummy_pressure, become (1 + ε) P_w = Σ w P / Σ w (no fluid
-        # row reads them; 0: the mean; kept at 0 in a closed domain; module lsmps_walls)
-        "dry_row_damping": Leaf("float", 0.0, non_negative),
         # fit: the scheme's gradient everywhere; first_order: at fluid particles on or next to
         # a free surface, the pressure gradient of the least-squares fit's linear part
         # (lsmps.first_order_rows; needs scheme.gradient: lsmps; module timestep)
@@ -207,9 +200,6 @@ def check(case: dict, src: str) -> None:
     if s["wall_normal_velocity"] != "none" and s["wall_condition"] != "extrapolated":
         raise CaseError(src, "scheme.wall_normal_velocity", f"needs scheme.wall_condition: extrapolated, "
                         f"not {s['wall_condition']}")
-    if s["dry_row_damping"] > 0 and not s["dummy_pressure"]:
-        raise CaseError(src, "scheme.dry_row_damping", "damps the mean rows of scheme.dummy_pressure: true "
-                        "(solid particles with no fluid neighbour); set that too, or leave this 0")
     if s["wall_divergence"] != "fluid_mean" and s["wall_condition"] == "ppe":
         raise CaseError(src, "scheme.wall_divergence", "needs scheme.wall_condition: extrapolated or neumann, "
                         "not ppe")

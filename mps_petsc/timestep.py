@@ -416,24 +416,18 @@ def _assemble(sim, st: StepState, ppe_pairs: Pairs):
     source, and the Dirichlet rows of ``dirichlet``."""
     ps, ref = sim.particles, sim.ref
     lap, source = st.take("lap"), _source(sim, st, ppe_pairs)
-    extra = None
     if sim.scheme.wall_condition == "extrapolated":  # P_w from the fluid's P (Adami et al. 2012)
-        lap, source, wet = lsmps_walls.extrapolated_rows(ppe_pairs, lap, source, st.kind, ps["dirichlet"],
+        lap, source, _ = lsmps_walls.extrapolated_rows(ppe_pairs, lap, source, st.kind, ps["dirichlet"],
                                                        sim.physics.gravity, sim.physics.density,
                                                        2.0 * ops.DIM / ref.lam, sim.scheme.dummy_pressure,
                                                        sim.scheme.wall_normal_velocity, st.wall_side,
                                                        ps["velocity"], sim.dt)
-        # the dry solid rows damped, where a free surface fixes the level (lsmps_walls.dry_row_diagonal)
-        n_own = st.n_own
-        if sim.scheme.dry_row_damping > 0 and sim.comm.any(bool(ps["free_surface"][:n_own].any())):
-            extra = lsmps_walls.dry_row_diagonal(st.kind, wet, ps["dirichlet"], n_own,
-                                                 sim.scheme.dry_row_damping, 2.0 * ops.DIM / ref.lam)
     elif sim.scheme.wall_condition == "neumann":  # wall rows: ∂P/∂m through the least-squares fit
         lap, source, _ = lsmps_walls.neumann_rows(ppe_pairs, lap, source, st.take("wall_side"), ps["velocity"],
                                                   ps["dirichlet"], ref, sim.physics.density, sim.dt)
     return assemble(ppe_pairs, lap, source, st.carries_p, ps["dirichlet"],
                     ps["ppe_row"], sim.n_rows_global, diagonal=2.0 * ops.DIM / ref.lam,
-                    symmetric=sim.scheme.symmetric_ppe, extra_diagonal=extra)
+                    symmetric=sim.scheme.symmetric_ppe)
 
 
 def _source(sim, st: StepState, ppe_pairs: Pairs) -> np.ndarray:
