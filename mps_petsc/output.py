@@ -260,5 +260,7 @@ class RunSummary:
         if sim is not None:  # PPE blocks with no Dirichlet row pinned (module ppe_blocks), every step counted
             data["pinned_blocks_total"] = sim.pinned_total["blocks"]
             data["steps_with_pinned_blocks"] = sim.pinned_total["steps"]
+            # pressure solves that failed once and converged on a retry (ppe.RETRY_OPTIONS)
+            data["ppe_retries"] = sim.ppe.retries
         data.update(self.extra)
         write_json_atomic(self.path, data)

@@ -111,6 +111,16 @@ def set_options(prefix: str, defaults: dict, case_options: dict) -> None:
 # unless the PC is hypre.
 SINGULAR_DEFAULTS = {"pc_hypre_boomeramg_relax_type_coarse": "symmetric-SOR/Jacobi"}
 
+# The options of the one retry of a failed solve with BoomerAMG (PressureSolver.solve).
+# Now and then BoomerAMG's set-up gives a broken preconditioner for a well-posed PPE:
+# GMRES stopped with DIVERGED_BREAKDOWN four times in the least-squares dam break (3
+# and 6 mm, t = 0.13-0.24 s). Dumped and solved alone, those matrices solve directly
+# (LU residual 2e-16 to 6e-16); which BoomerAMG set-up fails varies from matrix to
+# matrix (HMIS + ext+i on three, the same with P_max 4 on the fourth, where P_max 0
+# converges), and a strong threshold of 0.5 converged on all four, in 7-8 iterations
+# (docs/results/solvers.md).
+RETRY_OPTIONS = {"pc_hypre_boomeramg_strong_threshold": "0.5"}
+
 # Krylov methods whose residual test, preconditioned on the right, is the true residual's
 # (and which PETSc runs right-preconditioned); set unless a flag chooses the side.
 RIGHT_PRECONDITIONED = ("gmres", "fgmres", "lgmres", "bcgs")
@@ -136,6 +146,8 @@ class PressureSolver:
         self.last_iterations = 0
         self.last_reason = 0
         self.last_setup = True  # whether the last solve built its preconditioner
+        self.last_retried = False  # whether the last solve failed once and was retried (RETRY_OPTIONS)
+        self.retries = 0  # such retries over the run
         self.setup_every = max(1, PETSc.Options().getInt(self.prefix + "pc_setup_every", 1))
         self.lump_tol = PETSc.Options().getReal(self.prefix + "pmat_lump_tol", 0.0)
         self._age = None  # solves since the last set-up; None: set up at the next one
@@ -155,19 +167,32 @@ class PressureSolver:
         self._age += 1
         return due
 
-    def _new_ksp(self, singular: bool = False) -> "PETSc.KSP":
+    def _new_ksp(self, singular: bool = False, retry: bool = False) -> "PETSc.KSP":
+        """A KSP from the options database; ``singular``: with SINGULAR_DEFAULTS where
+        the case and the command line set nothing; ``retry``: with RETRY_OPTIONS over
+        whatever is set (the database is restored afterwards)."""
         ksp = PETSc.KSP().create(comm=self.comm)
         ksp.setOptionsPrefix(self.prefix)
-        opts, added = PETSc.Options(), []
+        opts, added, saved = PETSc.Options(), [], {}
         if singular:  # defaults for a system with a null space; the command line and case win
             for key, value in SINGULAR_DEFAULTS.items():
                 name = self.prefix + key
                 if not opts.hasName(name):
                     opts.setValue(name, value)
                     added.append(name)
+        if retry:
+            for key, value in RETRY_OPTIONS.items():
+                name = self.prefix + key
+                saved[name] = opts.getString(name) if opts.hasName(name) else None
+                opts.setValue(name, value)
         ksp.setFromOptions()
         for name in added:  # the next, possibly non-singular, step reads the database afresh
             opts.delValue(name)
+        for name, value in saved.items():
+            if value is None:
+                opts.delValue(name)
+            else:
+                opts.setValue(name, value)
         if singular and ksp.getType() == PETSc.KSP.Type.CG and not opts.hasName(self.prefix + "ksp_norm_type"):
             # CG's default test reads the preconditioned residual, and on a singular
             # system BoomerAMG's output carries a floor of noise that the null-space
@@ -243,6 +268,11 @@ class PressureSolver:
             raise SolverError(f"pressure solve: the left null vector of the singular PPE did not converge: "
                               f"{REASONS.get(reason, str(reason))} ({reason})")
 
+    def _can_retry(self) -> bool:
+        """An iterative solve with BoomerAMG (RETRY_OPTIONS are hypre's)."""
+        return (self.ksp.getType() != PETSc.KSP.Type.PREONLY
+                and self.ksp.getPC().getType() == PETSc.PC.Type.HYPRE)
+
     def describe(self) -> str:
         return f"{self.ksp.getType()}+{self.ksp.getPC().getType()}"
 
@@ -273,7 +303,8 @@ class PressureSolver:
         b = A.createVecRight()
         x = A.createVecRight()
         b.setArray(system.rhs)
-        x.setArray(np.where(system.dirichlet_row, 0.0, guess))
+        start = np.where(system.dirichlet_row, 0.0, guess)
+        x.setArray(start)
         nullspace = None
         if system.n_global and not self._has_dirichlet_row(system, b):
             # No Dirichlet row anywhere (closed domain, no free surface): the rows of −L
@@ -315,6 +346,21 @@ class PressureSolver:
         self.ksp.solve(b, x)
         self.last_iterations = self.ksp.getIterationNumber()
         self.last_reason = int(self.ksp.getConvergedReason())
+        self.last_retried = False
+        if self.last_reason < 0 and self._can_retry():
+            # A broken BoomerAMG set-up (RETRY_OPTIONS): once more from the same guess with a
+            # preconditioner built another way; the next step sets up afresh as before.
+            # The reason is the same on every rank, so every rank retries.
+            self.ksp.destroy()
+            self.ksp = self._new_ksp(singular=nullspace is not None, retry=True)
+            self.ksp.setOperators(A, A if P is None else P)
+            x.setArray(start)
+            self.ksp.solve(b, x)
+            self.last_iterations += self.ksp.getIterationNumber()
+            self.last_reason = int(self.ksp.getConvergedReason())
+            self.last_retried = True
+            self.retries += 1
+            self._age = None
         self._release_if_done()
         if nullspace is not None:
             nullspace.remove(x)  # zero mean: the initial guess carried a constant

@@ -69,6 +69,10 @@ class Progress:
             self.stream.flush()
 
     def after_step(self, sim) -> None:
+        if sim.last.ppe_retried and sim.comm.is_root:  # rare, and worth a line (mps_petsc.ppe.RETRY_OPTIONS)
+            self.stream.write(f"[mps] step {sim.step_index}: the pressure solve failed once and converged "
+                              f"on a retry with another BoomerAMG set-up\n")
+            self.stream.flush()
         now = self.clock()
         done = sim.time >= self.t_end * (1 - 1e-12)
         if not sim.comm.is_root or (now - self.last_wall < self.every and not done):

@@ -52,6 +52,7 @@ class StepInfo:
     exits: int = 0  # fluid particles that left the domain box this step (this rank)
     outflow: int = 0  # fluid particles deleted by boundary components (this rank)
     pinned_blocks: int = 0  # PPE blocks with no Dirichlet row, one row pinned (all ranks)
+    ppe_retried: bool = False  # the pressure solve failed once and was retried (ppe.RETRY_OPTIONS)
 
 
 @dataclass
@@ -404,6 +405,7 @@ def _pressure(sim, st: StepState, ppe_pairs: Pairs, info: StepInfo) -> None:
         p = np.zeros(n_own)
         p[rows] = sim.ppe.solve(system, ps["pressure"][rows])
         info.ksp_iterations, info.ksp_reason = sim.ppe.last_iterations, sim.ppe.last_reason
+        info.ppe_retried = sim.ppe.last_retried
         p = st.pins.level(sim.comm, p, ps["pressure"][:n_own])  # pinned blocks keep their mean
     if sim.scheme.clamp_negative_pressure:
         p = np.maximum(p, 0.0)  # original MPS: negative pressures are set to zero

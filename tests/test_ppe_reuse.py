@@ -70,3 +70,30 @@ def test_command_line_wins_over_case():
     PETSc.Options().setValue("ppe_pc_setup_every", "5")
     solver = PressureSolver(PETSc.COMM_WORLD, {"pc_setup_every": 2})
     assert solver.setup_every == 5
+
+
+def test_a_failed_solve_is_retried_once_with_the_retry_options(monkeypatch):
+    """A solve that fails (here: one CG iteration allowed) is repeated once from the
+    same guess with RETRY_OPTIONS over the database (here they allow the iterations):
+    the answer is the PPE's, both tries' iterations count, the retry is counted, the
+    database is as before afterwards, and the next solve is set up with the run's own
+    options again (and so fails again here). With no retry left, the error names the
+    reason."""
+    from mps_petsc import ppe
+    from mps_petsc.errors import SolverError
+
+    monkeypatch.setattr(ppe, "RETRY_OPTIONS", {"ksp_max_it": "500"})
+    solver = PressureSolver(PETSc.COMM_WORLD, {"ksp_rtol": RTOL, "ksp_max_it": 1})
+    s, reference = system(jitter=0.05), system(jitter=0.05)
+    p = solver.solve(s, np.zeros(s.n_local))
+    assert solver.last_retried and solver.retries == 1 and solver.last_reason > 0
+    assert solver.last_iterations > 1  # the failed try's one iteration and the retry's
+    a = reference.to_scipy()
+    assert np.linalg.norm(reference.rhs - a @ p) <= 1e-6 * np.linalg.norm(reference.rhs)
+    assert PETSc.Options().getInt("ppe_ksp_max_it") == 1  # restored
+    s = system(jitter=0.05)
+    solver.solve(s, np.zeros(s.n_local))
+    assert solver.last_retried and solver.retries == 2  # the next step's own options failed again
+    monkeypatch.setattr(ppe, "RETRY_OPTIONS", {"ksp_max_it": "1"})
+    with pytest.raises(SolverError, match="DIVERGED_MAX_IT"):
+        solver.solve(system(jitter=0.05), np.zeros(s.n_local))

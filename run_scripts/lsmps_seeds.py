@@ -1,0 +1,87 @@
+"""How often the dam break with the lsmps preset survives the far wall's impact, and its
+front, over jittered starts: one setting against another, the same starts for both
+(docs/results/solvers.md, "The least-squares PPE's BoomerAMG").
+
+    python run_scripts/lsmps_seeds.py --run OUTDIR [L0_MM [END [SEEDS]]]   # runs (1 rank, one at a time), then the table
+    python run_scripts/lsmps_seeds.py OUTDIR                              # the table from runs already there
+
+Runs: cases/dam_break.yaml with ``scheme.preset=lsmps`` at l0 (default 12 mm; Δt =
+1e-3 s × l0 / 12 mm, fixed), to END (default 1 s), from ``particles.jitter=1e-6``
+with ``particles.seed`` = 1 … SEEDS (default 8), for each setting of SETTINGS. A
+jitter of 1e-6 l0 is round-off for the flow but not for its survival: which starts
+pass the impact (0.31–0.36 s) is decided by differences of that size.
+
+Columns: setting, how many runs reached END, each run's end time, the mean front RMS
+of Z against the interFoam front (α = 0.5, run_scripts/lsmps_dam_break.py) over the
+runs, with its spread.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+from lsmps_dam_break import front_against_reference, reference_front  # noqa: E402
+
+SETTINGS = {  # name: overrides and flags beside the preset
+    "P_max0 (the preset's BoomerAMG)": [],
+    "P_max4 (interpolation bounded to 4 entries a row)": ["-ppe_pc_hypre_boomeramg_P_max", "4"],
+}
+
+
+def _name(setting: str) -> str:
+    return setting.split(" ")[0]
+
+
+def run_all(outdir: str, l0_mm: float, end: float, seeds: int) -> None:
+    l0, dt = l0_mm / 1000.0, 1e-3 * l0_mm / 12.0
+    for seed in range(1, seeds + 1):  # alternate the settings, so that load hits both alike
+        for setting, extra in SETTINGS.items():
+            d = os.path.join(outdir, f"{_name(setting)}_seed{seed}")
+            cmd = [sys.executable, "-m", "mps_petsc", "cases/dam_break.yaml", "scheme.preset=lsmps",
+                   f"particles.spacing={l0}", f"time.dt={dt}", "time.cfl=null", f"time.end={end}",
+                   "particles.jitter=1e-6", f"particles.seed={seed}", "output.every=0.05", f"output.dir={d}", *extra]
+            print(" ".join(cmd[1:]), flush=True)
+            subprocess.run(cmd, check=False, stdout=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
+
+
+def report(outdir: str) -> None:
+    from mps_petsc import load
+
+    reference = reference_front()
+    print("| setting | reached the end | end times (s) | front RMS vs interFoam, mean ± std (runs) |")
+    print("|---|---|---|---|")
+    for setting in SETTINGS:
+        ends, rms, finished = [], [], 0
+        for seed in range(1, 100):
+            d = os.path.join(outdir, f"{_name(setting)}_seed{seed}")
+            if not os.path.exists(os.path.join(d, "run.json")):
+                break
+            summary = json.load(open(os.path.join(d, "run.json")))
+            run = load(d)
+            ends.append(float(run.diagnostics["time"][-1]))
+            finished += summary.get("status") == "finished"
+            rms.append(front_against_reference(run, reference)[3])
+        if not ends:
+            continue
+        print(f"| {setting} | {finished} of {len(ends)} | {', '.join(f'{t:.4g}' for t in ends)} | "
+              f"{np.mean(rms):.4f} ± {np.std(rms):.4f} ({len(rms)}) |")
+
+
+if __name__ == "__main__":
+    args = sys.argv[1:]
+    if not args:
+        sys.exit(__doc__)
+    if args[0] == "--run":
+        l0_mm = float(args[2]) if len(args) > 2 else 12.0
+        end = float(args[3]) if len(args) > 3 else 1.0
+        seeds = int(args[4]) if len(args) > 4 else 8
+        run_all(args[1], l0_mm, end, seeds)
+        report(args[1])
+    else:
+        report(args[0])
