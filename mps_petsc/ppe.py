@@ -117,8 +117,8 @@ SINGULAR_DEFAULTS = {"pc_hypre_boomeramg_relax_type_coarse": "symmetric-SOR/Jaco
 # and 6 mm, t = 0.13-0.24 s). Dumped and solved alone, those matrices solve directly
 # (LU residual 2e-16 to 6e-16); which BoomerAMG set-up fails varies from matrix to
 # matrix (HMIS + ext+i on three, the same with P_max 4 on the fourth, where P_max 0
-# converges), and a strong threshold of 0.5 converged on all four, in 7-8 iterations
-# (docs/results/solvers.md).
+# converges); a strong threshold of 0.5 converged on all four, in 7-8 iterations, the
+# fewest of the set-ups that did (Falgout, PMIS, truncation 0.1; docs/results/solvers.md).
 RETRY_OPTIONS = {"pc_hypre_boomeramg_strong_threshold": "0.5"}
 
 # Krylov methods whose residual test, preconditioned on the right, is the true residual's
