@@ -32,6 +32,17 @@ fresh set-up is forced whenever any rank's number of rows changed (a stale PC ca
 take a matrix of another size), when the null space comes or goes, and after a
 checkpoint (:meth:`PressureSolver.force_setup`), so that a restarted run repeats the
 original bit for bit.
+
+A cheaper preconditioning matrix: ``-ppe_pmat_lump_tol τ`` (also the program's own;
+default 0, off) builds the preconditioner from the PPE's rows with the off-diagonal
+entries below τ·d lumped onto the diagonal (:meth:`CSRRows.lumped`); the KSP still
+solves the PPE. Measured, not a default (docs/results/performance.md).
+
+A failed solve with BoomerAMG is retried once, from the same guess, with
+``RETRY_OPTIONS`` (below): BoomerAMG's set-up is now and then broken on a well-posed
+least-squares PPE (docs/results/solvers.md). The retry is counted
+(:attr:`PressureSolver.retries`, run.json ``ppe_retries``); a second failure is the
+error.
 """
 
 from __future__ import annotations
