@@ -5,7 +5,11 @@ Rows of a lattice Laplacian (SIDE × SIDE, neighbours within 2.1 spacings, uneve
 contiguous row ranges over the ranks, one rank possibly empty) go to
 :meth:`mps_petsc.ppe.CSRRows.matrix` both ways. Each rank checks that its local rows
 read back (MatGetRow) are the input rows, entry for entry, and that both matrices give
-the same A·x to the bit; rank 0 prints "ok" when every rank agrees.
+the same A·x to the bit. The same for the rows with their small off-diagonals lumped
+(:meth:`CSRRows.lumped`, the ``-ppe_pmat_lump_tol`` preconditioning matrix): its rows
+read back are kernels.lumped_rows of the rank's rows, some entries were lumped, and
+A_lumped·1 = A·1 to round-off (the rows keep their sums). Rank 0 prints "ok" when
+every rank agrees.
 
 usage: check_split_matrix.py SIDE
 """
@@ -16,6 +20,7 @@ import sys
 import numpy as np
 from petsc4py import PETSc
 
+from mps_petsc import kernels
 from mps_petsc.parallel import abort_on_error, world
 from mps_petsc.ppe import CSRRows
 
@@ -50,6 +55,29 @@ def main(comm):
         products.append(y.getArray().copy())
         A.destroy(), x.destroy(), y.destroy()
     good &= np.array_equal(products[0], products[1])
+
+    rows = CSRRows(indptr, cols, vals, np.zeros(hi - lo), n_global, lo)
+    offdiag = np.abs(vals[cols != np.repeat(np.arange(lo, hi), np.diff(indptr))])
+    threshold = float(np.median(offdiag)) if offdiag.size else 0.0
+    threshold = comm.max(threshold)  # one threshold for every rank, as the solver's
+    expected = kernels.lumped_rows(indptr, cols, vals, lo, threshold)
+    lumped = rows.lumped(threshold)
+    L = lumped.matrix(PETSc.COMM_WORLD)
+    for q, r in enumerate(range(lo, hi)):
+        c, v = L.getRow(r)
+        good &= np.array_equal(c, expected[1][expected[0][q]:expected[0][q + 1]])
+        good &= np.array_equal(v, expected[2][expected[0][q]:expected[0][q + 1]])
+    dropped = comm.sum(int(len(cols) - len(expected[1])))
+    good &= dropped > 0
+    sums = []
+    for M in (CSRRows(indptr, cols, vals, np.zeros(hi - lo), n_global, lo).matrix(PETSc.COMM_WORLD), L):
+        one, y = M.createVecRight(), M.createVecLeft()
+        one.set(1.0)
+        M.mult(one, y)
+        sums.append(y.getArray().copy())
+        M.destroy(), one.destroy(), y.destroy()
+    # the same sums taken in another order: round-off of the row's largest entries
+    good &= bool(np.allclose(sums[0], sums[1], rtol=0, atol=1e-12 * max(1.0, float(np.abs(vals).max(initial=0)))))
     if comm.min(float(good)) == 1.0 and rank == 0:
         print("ok")
 
