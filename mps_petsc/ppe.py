@@ -125,8 +125,7 @@ SINGULAR_DEFAULTS = {"pc_hypre_boomeramg_relax_type_coarse": "symmetric-SOR/Jaco
 # The options of the one retry of a failed solve with BoomerAMG (PressureSolver.solve).
 # Now and then BoomerAMG's set-up gives a broken preconditioner for a well-posed PPE:
 # GMRES stopped with DIVERGED_BREAKDOWN four times in the dam break with the lsmps preset
-# or variants of it (3
-# and 6 mm, t = 0.13-0.24 s). Dumped and solved alone, those matrices solve directly
+# or variants of it (3 and 6 mm, t = 0.13-0.24 s). Dumped and solved alone, those matrices solve directly
 # (LU residual 2e-16 to 6e-16); which BoomerAMG set-up fails varies from matrix to
 # matrix (HMIS + ext+i on three, the same with P_max 4 on the fourth, where P_max 0
 # converges); a strong threshold of 0.5 converged on all four, in 7-8 iterations, the
