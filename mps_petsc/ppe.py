@@ -184,22 +184,20 @@ class PressureSolver:
         whatever is set (the database is restored afterwards)."""
         ksp = PETSc.KSP().create(comm=self.comm)
         ksp.setOptionsPrefix(self.prefix)
-        opts, added, saved = PETSc.Options(), [], {}
+        opts, saved = PETSc.Options(), {}  # option set here: its value before (None: unset)
         if singular:  # defaults for a system with a null space; the command line and case win
             for key, value in SINGULAR_DEFAULTS.items():
                 name = self.prefix + key
                 if not opts.hasName(name):
+                    saved[name] = None
                     opts.setValue(name, value)
-                    added.append(name)
-        if retry:
+        if retry:  # over whatever is set
             for key, value in RETRY_OPTIONS.items():
                 name = self.prefix + key
-                saved[name] = opts.getString(name) if opts.hasName(name) else None
+                saved.setdefault(name, opts.getString(name) if opts.hasName(name) else None)
                 opts.setValue(name, value)
         ksp.setFromOptions()
-        for name in added:  # the next, possibly non-singular, step reads the database afresh
-            opts.delValue(name)
-        for name, value in saved.items():
+        for name, value in saved.items():  # the next step reads the database as it was
             if value is None:
                 opts.delValue(name)
             else:
@@ -299,8 +297,9 @@ class PressureSolver:
         """The matrix the preconditioner is built from: ``system``'s rows with the
         off-diagonal entries below τ·d lumped onto the diagonal (``kernels.lumped_rows``;
         τ = ``-ppe_pmat_lump_tol``, d the lattice diagonal of the Dirichlet rows), or
-        None for A itself (τ = 0, or a direct solve). The same answer on every rank. The KSP still solves A x = b to its tolerance; only the preconditioner
-        is cheaper to build and to apply."""
+        None for A itself (τ = 0, or a direct solve); the same answer on every rank.
+        The KSP still solves A x = b to its tolerance; only the preconditioner is
+        cheaper to build and to apply."""
         if self.lump_tol <= 0.0 or system.indptr is None:
             return None
         if self.ksp.getType() == PETSc.KSP.Type.PREONLY:  # P⁻¹ is the answer there: it must be A's
