@@ -64,6 +64,7 @@ BOX = (10.0, 5.0)
 CENTRE = (1.5, 2.5)
 SIDE = 1.0
 MARGIN = 0.5  # body block's extent beyond the square, in D
+UPSTREAM, DOWNSTREAM = 6.0, 14.0  # the body-frame channel's ends from the square's centre, in D
 
 HEADER = """FoamFile
 {{
@@ -87,7 +88,67 @@ def motion_table() -> np.ndarray:
     return np.array(data, dtype=float)
 
 
-def write_case(case: Path, n: int, re_number: float, end: float, max_co: float, ranks: int) -> None:
+def write_control(case: Path, application: str, libs: str, patch: str, cofr, h: float,
+                  end: float, max_co: float) -> None:
+    """controlDict: adjustable step at --max-co (at most max_co h / 2), fields written at
+    the end only, and the forces on ``patch`` every step."""
+    foam_file(case / "system/controlDict", "dictionary", "controlDict", f"""
+{libs}
+application     {application};
+startFrom       startTime;
+startTime       0;
+stopAt          endTime;
+endTime         {end};
+deltaT          {0.25 * max_co * h};
+writeControl    adjustable;
+writeInterval   {end};
+purgeWrite      0;
+writeFormat     binary;
+writePrecision  10;
+writeCompression off;
+timeFormat      general;
+timePrecision   8;
+runTimeModifiable false;
+adjustTimeStep  yes;
+maxCo           {max_co};
+maxDeltaT       {0.5 * max_co * h};
+functions
+{{
+    forces
+    {{
+        type            forces;
+        libs            (forces);
+        writeControl    timeStep;
+        writeInterval   1;
+        patches         ({patch});
+        rho             rhoInf;
+        rhoInf          1;
+        CofR            ({cofr[0]} {cofr[1]} 0);
+        log             false;
+    }}
+}}
+""")
+
+
+def write_schemes(case: Path, extra: str) -> None:
+    """fvSchemes of both frames: second order in time and space (linearUpwind for the
+    convection); ``extra`` adds the overset interpolation."""
+    foam_file(case / "system/fvSchemes", "dictionary", "fvSchemes", f"""
+ddtSchemes {{ default backward; }}
+gradSchemes {{ default Gauss linear; }}
+divSchemes
+{{
+    default none;
+    div(phi,U) Gauss linearUpwind grad(U);
+    div((nuEff*dev2(T(grad(U))))) Gauss linear;
+}}
+laplacianSchemes {{ default Gauss linear corrected; }}
+interpolationSchemes {{ default linear; }}
+snGradSchemes {{ default corrected; }}
+{extra}""")
+
+
+def write_overset_case(case: Path, n: int, re_number: float, end: float, max_co: float, ranks: int) -> None:
     h = SIDE / n
     nx, ny = round(BOX[0] / h), round(BOX[1] / h)
     nb = round((SIDE + 2 * MARGIN) / h)
@@ -180,62 +241,16 @@ multiSolidBodyMotionSolverCoeffs
               f"\ntransportModel Newtonian;\nnu [0 2 -1 0 0 0 0] {1.0 / re_number:.12g};\n")
     foam_file(case / "constant/turbulenceProperties", "dictionary", "turbulenceProperties",
               "\nsimulationType laminar;\n")
-    foam_file(case / "system/controlDict", "dictionary", "controlDict", f"""
-libs            (overset fvMotionSolvers);
-application     overPimpleDyMFoam;
-startFrom       startTime;
-startTime       0;
-stopAt          endTime;
-endTime         {end};
-deltaT          {0.25 * max_co * h};
-writeControl    adjustable;
-writeInterval   {end};
-purgeWrite      0;
-writeFormat     binary;
-writePrecision  10;
-writeCompression off;
-timeFormat      general;
-timePrecision   8;
-runTimeModifiable false;
-adjustTimeStep  yes;
-maxCo           {max_co};
-maxDeltaT       {0.5 * max_co * h};
-functions
-{{
-    forces
-    {{
-        type            forces;
-        libs            (forces);
-        writeControl    timeStep;
-        writeInterval   1;
-        patches         (hole);
-        rho             rhoInf;
-        rhoInf          1;
-        CofR            ({CENTRE[0]} {CENTRE[1]} 0);
-        log             false;
-    }}
-}}
-""")
-    foam_file(case / "system/fvSchemes", "dictionary", "fvSchemes", f"""
-ddtSchemes {{ default backward; }}
-gradSchemes {{ default Gauss linear; }}
-divSchemes
-{{
-    default none;
-    div(phi,U) Gauss linearUpwind grad(U);
-    div((nuEff*dev2(T(grad(U))))) Gauss linear;
-}}
-laplacianSchemes {{ default Gauss linear corrected; }}
-interpolationSchemes {{ default linear; }}
-snGradSchemes {{ default corrected; }}
-oversetInterpolation
+    overset = f"""oversetInterpolation
 {{
     method              inverseDistance;
     searchBox           (0 0 0) ({BOX[0]} {BOX[1]} {z});
     searchBoxDivisions  ({nx // 2} {ny // 2} 1);
 }}
 fluxRequired {{ default no; pcorr; p; }}
-""")
+"""
+    write_control(case, "overPimpleDyMFoam", "libs (overset fvMotionSolvers);", "hole", CENTRE, h, end, max_co)
+    write_schemes(case, overset)
     foam_file(case / "system/fvSolution", "dictionary", "fvSolution", f"""
 solvers
 {{
@@ -303,6 +318,125 @@ boundaryField
 """)
 
 
+def write_channel_case(case: Path, n: int, re_number: float, end: float, max_co: float, ranks: int) -> None:
+    """The same square in the frame that moves with it (``--frame body``): a fixed mesh
+    of a channel of the box's height, the square fixed at x = 0, y = 2.5, the fluid
+    entering at x = +UPSTREAM with -U(t) and leaving at x = -DOWNSTREAM (p = 0), the
+    channel's walls sliding at -U(t) (no-slip in the box's frame). It is the box without
+    its end walls; the frame's acceleration a(t) is left out of the momentum equation,
+    which changes the pressure by rho a x only, so the force differs from the box
+    frame's by rho a V: C_D(box frame) = C_D(this frame) - 2 a V / (U^2 D) with V = D^2,
+    applied in main(). Nothing of it acts in t = 3-7, where a = 0."""
+    h = SIDE / n
+    xs = [-DOWNSTREAM, -SIDE / 2, SIDE / 2, UPSTREAM]
+    ys = [0.0, CENTRE[1] - SIDE / 2, CENTRE[1] + SIDE / 2, BOX[1]]
+    nxs = [round((b - a) / h) for a, b in zip(xs, xs[1:])]
+    nys = [round((b - a) / h) for a, b in zip(ys, ys[1:])]
+    index = {}
+    verts = []
+    for k, z in enumerate((0.0, h)):
+        for j, y in enumerate(ys):
+            for i, x in enumerate(xs):
+                index[i, j, k] = len(verts)
+                verts.append(f"    ({x:.12g} {y:.12g} {z:.12g})")
+    blocks = []
+    for j in range(3):
+        for i in range(3):
+            if i == 1 and j == 1:
+                continue  # the square
+            c = [index[i, j, 0], index[i + 1, j, 0], index[i + 1, j + 1, 0], index[i, j + 1, 0]]
+            c += [index[i, j, 1], index[i + 1, j, 1], index[i + 1, j + 1, 1], index[i, j + 1, 1]]
+            blocks.append(f"    hex ({' '.join(map(str, c))}) ({nxs[i]} {nys[j]} 1) simpleGrading (1 1 1)")
+
+    def face(a, b):  # the quad between vertices a and b (k = 0) and their k = 1 twins
+        return f"({index[a + (0,)]} {index[b + (0,)]} {index[b + (1,)]} {index[a + (1,)]})"
+
+    square = [face((1, 1), (2, 1)), face((2, 1), (2, 2)), face((2, 2), (1, 2)), face((1, 2), (1, 1))]
+    bottom = [face((i + 1, 0), (i, 0)) for i in range(3)]
+    top = [face((i, 3), (i + 1, 3)) for i in range(3)]
+    inlet = [face((3, j), (3, j + 1)) for j in range(3)]
+    outlet = [face((0, j + 1), (0, j)) for j in range(3)]
+    empty = []
+    for j in range(3):
+        for i in range(3):
+            if i == 1 and j == 1:
+                continue
+            empty.append(f"({index[i, j, 0]} {index[i, j + 1, 0]} {index[i + 1, j + 1, 0]} {index[i + 1, j, 0]})")
+            empty.append(f"({index[i, j, 1]} {index[i + 1, j, 1]} {index[i + 1, j + 1, 1]} {index[i, j + 1, 1]})")
+    nl = chr(10)
+    foam_file(case / "system/blockMeshDict", "dictionary", "blockMeshDict", f"""
+scale 1;
+vertices
+(
+{nl.join(verts)}
+);
+blocks
+(
+{nl.join(blocks)}
+);
+edges ();
+boundary
+(
+    square {{ type wall; faces ({' '.join(square)}); }}
+    walls {{ type wall; faces ({' '.join(bottom + top)}); }}
+    inlet {{ type patch; faces ({' '.join(inlet)}); }}
+    outlet {{ type patch; faces ({' '.join(outlet)}); }}
+    frontAndBack {{ type empty; faces ({' '.join(empty)}); }}
+);
+""")
+    table = motion_table()
+    stream = " ".join(f"({t:.9g} ({-u:.9g} 0 0))" for t, _, u, _ in table)
+    foam_file(case / "0/U", "volVectorField", "U", f"""
+dimensions [0 1 -1 0 0 0 0];
+internalField uniform (0 0 0);
+boundaryField
+{{
+    square {{ type noSlip; }}
+    walls {{ type uniformFixedValue; uniformValue table ({stream}); }}
+    inlet {{ type uniformFixedValue; uniformValue table ({stream}); }}
+    outlet {{ type inletOutlet; inletValue uniform (0 0 0); value uniform (0 0 0); }}
+    frontAndBack {{ type empty; }}
+}}
+""")
+    foam_file(case / "0/p", "volScalarField", "p", """
+dimensions [0 2 -2 0 0 0 0];
+internalField uniform 0;
+boundaryField
+{
+    square { type zeroGradient; }
+    walls { type zeroGradient; }
+    inlet { type zeroGradient; }
+    outlet { type fixedValue; value uniform 0; }
+    frontAndBack { type empty; }
+}
+""")
+    foam_file(case / "constant/transportProperties", "dictionary", "transportProperties",
+              f"\ntransportModel Newtonian;\nnu [0 2 -1 0 0 0 0] {1.0 / re_number:.12g};\n")
+    foam_file(case / "constant/turbulenceProperties", "dictionary", "turbulenceProperties",
+              "\nsimulationType laminar;\n")
+    write_control(case, "pimpleFoam", "", "square", (0.0, CENTRE[1]), h, end, max_co)
+    write_schemes(case, "")
+    foam_file(case / "system/fvSolution", "dictionary", "fvSolution", """
+solvers
+{
+    p { solver GAMG; smoother GaussSeidel; tolerance 1e-8; relTol 0.01; }
+    pFinal { $p; relTol 0; }
+    U { solver smoothSolver; smoother symGaussSeidel; tolerance 1e-9; relTol 0; }
+    UFinal { $U; }
+}
+PIMPLE
+{
+    momentumPredictor   yes;
+    nOuterCorrectors    1;
+    nCorrectors         3;
+    nNonOrthogonalCorrectors 0;
+}
+relaxationFactors { equations { ".*" 1; } }
+""")
+    foam_file(case / "system/decomposeParDict", "dictionary", "decomposeParDict",
+              f"\nnumberOfSubdomains {ranks};\nmethod scotch;\n")
+
+
 def run(case: Path, args: list[str], log: str, env: dict) -> float:
     start = time.perf_counter()
     with open(case / f"log.{log}", "w") as out:
@@ -329,6 +463,19 @@ def read_forces(case: Path) -> np.ndarray:
     return data[keep]
 
 
+def window_mean(t: np.ndarray, y: np.ndarray, lo: float, hi: float) -> float | None:
+    """Mean of y over lo < t <= hi, each row weighted by the step that ends at it (the
+    force of a step is written at its end; the step adapts to the Courant number).
+    Windows that partition an interval give means that average to the interval's: the
+    raw C_D carries spikes of +-15 (the overset holes opening and closing), and a rule
+    that counted a boundary row twice would move a 1-unit mean by ~0.1."""
+    steps = np.diff(t, prepend=0.0)
+    sel = (t > lo) & (t <= hi)
+    if sel.sum() < 2:
+        return None
+    return float(np.sum(y[sel] * steps[sel]) / np.sum(steps[sel]))
+
+
 def report(argv: list[str]) -> int:
     """A Markdown table of finished runs (their result.json), with the mean over t = 3-7
     and in its four unit intervals, and a picture of C_D(t) after the 0.1 moving average."""
@@ -343,14 +490,12 @@ def report(argv: list[str]) -> int:
     curves = []
     for d in a.dirs:
         r = json.loads((d / "result.json").read_text())
-        t, cd, _, _ = np.loadtxt(d / "cd.csv", delimiter=",", skiprows=1).T
-        parts = []
-        for lo in (3, 4, 5, 6):
-            sel = (t >= lo) & (t <= lo + 1)
-            parts.append(f"{np.trapz(cd[sel], t[sel]) / (t[sel][-1] - t[sel][0]):.3f}")
+        t, cd, cd_p, cd_v = np.loadtxt(d / "cd.csv", delimiter=",", skiprows=1).T
+        parts = [f"{window_mean(t, cd, lo, lo + 1):.3f}" for lo in (3, 4, 5, 6)]
+        means = [window_mean(t, y, 3.0, 7.0) for y in (cd, cd_p, cd_v)]
         print(f"| {r['re']:g} | {r['cells_per_d']} | {r['max_co']:g} | {r['cells']} | {r['time_steps']} "
-              f"| {r['wall_s'].get('solver', float('nan')):.0f} | {r['ranks']} | {r['mean_cd_3_7']:.3f} "
-              f"| {r['mean_cd_pressure_3_7']:.3f} | {r['mean_cd_viscous_3_7']:.3f} | {', '.join(parts)} "
+              f"| {r['wall_s'].get('solver', float('nan')):.0f} | {r['ranks']} | {means[0]:.3f} "
+              f"| {means[1]:.3f} | {means[2]:.3f} | {', '.join(parts)} "
               f"| {r['peak_raw'][0]:.2f} ({r['peak_raw'][1]:.3f}) "
               f"| {r['peak_0.1_average'][0]:.2f} ({r['peak_0.1_average'][1]:.3f}) |")
         curves.append((f"Re {r['re']:g}, D/h = {r['cells_per_d']}, Co {r['max_co']:g}", t, moving_average(t, cd, 0.1)))
@@ -385,6 +530,8 @@ def main() -> int:
     p.add_argument("--ranks", type=int, default=1)
     p.add_argument("--end", type=float, default=7.0)
     p.add_argument("--max-co", type=float, default=0.5)
+    p.add_argument("--frame", choices=("box", "body"), default="box",
+                   help="box: the test as defined, overset meshes; body: a channel in the square's frame")
     a = p.parse_args()
     env = dict(os.environ)
     env.setdefault("WM_PROJECT_DIR", "/usr/share/openfoam")
@@ -392,44 +539,52 @@ def main() -> int:
     case = a.outdir / "case"
     if case.exists():
         shutil.rmtree(case)
-    write_case(case, a.cells_per_d, a.re, a.end, a.max_co, a.ranks)
     walls = {}
-    walls["mesh"] = run(case, ["blockMesh"], "blockMesh", env)
-    walls["mesh"] += run(case, ["topoSet"], "topoSet", env)
-    walls["mesh"] += run(case, ["subsetMesh", "box", "-patch", "hole", "-overwrite"], "subsetMesh", env)
-    walls["mesh"] += run(case, ["topoSet"], "topoSet2", env)
-    walls["mesh"] += run(case, ["setFields"], "setFields", env)
-    solver = ["overPimpleDyMFoam"]
+    if a.frame == "box":
+        write_overset_case(case, a.cells_per_d, a.re, a.end, a.max_co, a.ranks)
+        application = "overPimpleDyMFoam"
+        walls["mesh"] = run(case, ["blockMesh"], "blockMesh", env)
+        walls["mesh"] += run(case, ["topoSet"], "topoSet", env)
+        walls["mesh"] += run(case, ["subsetMesh", "box", "-patch", "hole", "-overwrite"], "subsetMesh", env)
+        walls["mesh"] += run(case, ["topoSet"], "topoSet2", env)
+        walls["mesh"] += run(case, ["setFields"], "setFields", env)
+    else:
+        write_channel_case(case, a.cells_per_d, a.re, a.end, a.max_co, a.ranks)
+        application = "pimpleFoam"
+        walls["mesh"] = run(case, ["blockMesh"], "blockMesh", env)
+    solver = [application]
     if a.ranks > 1:
         walls["decompose"] = run(case, ["decomposePar"], "decomposePar", env)
-        solver = ["mpirun", "-n", str(a.ranks), "--bind-to", "none", "overPimpleDyMFoam", "-parallel"]
+        solver = ["mpirun", "-n", str(a.ranks), "--bind-to", "none", application, "-parallel"]
     status = "ok"
     try:
-        walls["solver"] = run(case, solver, "overPimpleDyMFoam", env)
+        walls["solver"] = run(case, solver, application, env)
     except RuntimeError as err:
         status = f"failed: {err}"
-    found = re.search(r"nCells : (\d+)", (case / "log.overPimpleDyMFoam").read_text())
+    found = re.search(r"(?:nCells : |cells: *)(\d+)", (case / f"log.{application}").read_text()) \
+        or re.search(r"nCells: (\d+)", (case / "log.blockMesh").read_text())
     cells = int(found.group(1)) if found else None
     forces = read_forces(case)
     t = forces[:, 0]
     span = SIDE / a.cells_per_d
     # The body moves along +x, so the force opposing it is -F_x.
     cd, cd_p, cd_v = (-2.0 * forces[:, k] / span for k in (1, 2, 3))
+    if a.frame == "body":  # the frame's acceleration, left out of the equations there
+        table = motion_table()
+        cd_p = cd_p - 2.0 * np.interp(t, table[:, 0], table[:, 1]) * SIDE**2 / SIDE
+        cd = cd_p + cd_v
     np.savetxt(a.outdir / "cd.csv", np.column_stack([t, cd, cd_p, cd_v]), delimiter=",",
                header="t,cd,cd_p,cd_v", comments="", fmt="%.8g")
-    window = (t >= 3.0) & (t <= 7.0)
-    # Means over the window weighted by the step (the step adapts to the Courant number).
-    def mean(y):
-        if window.sum() < 2:
-            return None
-        return float(np.trapz(y[window], t[window]) / (t[window][-1] - t[window][0]))
     early = t <= 1.0
     smooth = moving_average(t, cd, 0.1)
     result = {
-        "tool": "OpenFOAM v1912 overPimpleDyMFoam (overset, inverseDistance)",
+        "tool": "OpenFOAM v1912 " + ("overPimpleDyMFoam (overset, inverseDistance)" if a.frame == "box"
+                                     else "pimpleFoam in the square's frame"),
+        "frame": a.frame,
         "re": a.re, "cells_per_d": a.cells_per_d, "ranks": a.ranks, "max_co": a.max_co,
         "cells": cells, "time_steps": int(len(t)), "t_end": float(t[-1]), "status": status,
-        "mean_cd_3_7": mean(cd), "mean_cd_pressure_3_7": mean(cd_p), "mean_cd_viscous_3_7": mean(cd_v),
+        "mean_cd_3_7": window_mean(t, cd, 3.0, 7.0), "mean_cd_pressure_3_7": window_mean(t, cd_p, 3.0, 7.0),
+        "mean_cd_viscous_3_7": window_mean(t, cd_v, 3.0, 7.0),
         "peak_raw": [float(cd[early].max()), float(t[early][np.argmax(cd[early])])],
         "peak_0.1_average": [float(smooth[early].max()), float(t[early][np.argmax(smooth[early])])],
         "wall_s": walls,
