@@ -318,17 +318,18 @@ boundaryField
 """)
 
 
-def write_channel_case(case: Path, n: int, re_number: float, end: float, max_co: float, ranks: int) -> None:
+def write_channel_case(case: Path, n: int, re_number: float, end: float, max_co: float, ranks: int,
+                       upstream: float = UPSTREAM, downstream: float = DOWNSTREAM) -> None:
     """The same square in the frame that moves with it (``--frame body``): a fixed mesh
     of a channel of the box's height, the square fixed at x = 0, y = 2.5, the fluid
-    entering at x = +UPSTREAM with -U(t) and leaving at x = -DOWNSTREAM (p = 0), the
+    entering at x = +upstream with -U(t) and leaving at x = -downstream (p = 0), the
     channel's walls sliding at -U(t) (no-slip in the box's frame). It is the box without
     its end walls; the frame's acceleration a(t) is left out of the momentum equation,
     which changes the pressure by rho a x only, so the force differs from the box
     frame's by rho a V: C_D(box frame) = C_D(this frame) - 2 a V / (U^2 D) with V = D^2,
     applied in main(). Nothing of it acts in t = 3-7, where a = 0."""
     h = SIDE / n
-    xs = [-DOWNSTREAM, -SIDE / 2, SIDE / 2, UPSTREAM]
+    xs = [-downstream, -SIDE / 2, SIDE / 2, upstream]
     ys = [0.0, CENTRE[1] - SIDE / 2, CENTRE[1] + SIDE / 2, BOX[1]]
     nxs = [round((b - a) / h) for a, b in zip(xs, xs[1:])]
     nys = [round((b - a) / h) for a, b in zip(ys, ys[1:])]
@@ -476,36 +477,28 @@ def window_mean(t: np.ndarray, y: np.ndarray, lo: float, hi: float) -> float | N
     return float(np.sum(y[sel] * steps[sel]) / np.sum(steps[sel]))
 
 
-def report(argv: list[str]) -> int:
-    """A Markdown table of finished runs (their result.json), with the mean over t = 3-7
-    and in its four unit intervals, and a picture of C_D(t) after the 0.1 moving average."""
-    p = argparse.ArgumentParser(prog="spheric_test6_openfoam.py report")
-    p.add_argument("dirs", nargs="+", type=Path)
-    p.add_argument("--figure", type=Path)
-    a = p.parse_args(argv)
-    ref = CD_REFERENCES["spheric_test6_re100"]
-    print("| Re | D/h | max Co | cells | steps | solver wall s | ranks | mean C_D 3–7 | pressure | viscous "
-          "| means over 3–4, 4–5, 5–6, 6–7 | peak raw (t) | peak, 0.1-average (t) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    curves = []
-    for d in a.dirs:
-        r = json.loads((d / "result.json").read_text())
-        t, cd, cd_p, cd_v = np.loadtxt(d / "cd.csv", delimiter=",", skiprows=1).T
-        parts = [f"{window_mean(t, cd, lo, lo + 1):.3f}" for lo in (3, 4, 5, 6)]
-        means = [window_mean(t, y, 3.0, 7.0) for y in (cd, cd_p, cd_v)]
-        print(f"| {r['re']:g} | {r['cells_per_d']} | {r['max_co']:g} | {r['cells']} | {r['time_steps']} "
-              f"| {r['wall_s'].get('solver', float('nan')):.0f} | {r['ranks']} | {means[0]:.3f} "
-              f"| {means[1]:.3f} | {means[2]:.3f} | {', '.join(parts)} "
-              f"| {r['peak_raw'][0]:.2f} ({r['peak_raw'][1]:.3f}) "
-              f"| {r['peak_0.1_average'][0]:.2f} ({r['peak_0.1_average'][1]:.3f}) |")
-        curves.append((f"Re {r['re']:g}, D/h = {r['cells_per_d']}, Co {r['max_co']:g}", t, moving_average(t, cd, 0.1)))
-    if a.figure:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(8, 4.5))
-        for label, t, y in curves:
-            ax.plot(t, y, lw=1, label=label)
+def figure(curves, mps_runs, path: Path, ref: dict) -> None:
+    """C_D(t) after the 0.1 moving average: one panel per frame, the reference's peak and
+    plateau marked, and any mps_petsc runs given (their diagnostics.csv) in grey."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mps_petsc.post import results
+
+    frames = [f for f in ("box", "body") if any(c[0] == f for c in curves)]
+    fig, axes = plt.subplots(1, len(frames), figsize=(6.5 * len(frames), 4.5), squeeze=False)
+    titles = {"box": "the box, overset meshes (the test as defined)",
+              "body": "a channel in the square's frame (no end walls)"}
+    for ax, frame in zip(axes[0], frames):
+        for run_dir in mps_runs:
+            run = results.load(run_dir)
+            t, cd = run.diagnostics["time"].astype(float), run.diagnostics["cd"].astype(float)
+            ax.plot(t, moving_average(t, cd, 0.1), color="0.6", lw=0.8,
+                    label=f"mps_petsc {run_dir.name}")
+        for f, label, t, y in curves:
+            if f == frame:
+                ax.plot(t, y, lw=1, label=label)
         ax.plot(*ref["peak"], "k*", ms=9, label="reference start-up peak")
         ax.hlines(ref["mean"], *ref["window"], colors="k", linestyles="--", label="reference mean 3–7 (1.87)")
         ax.set_xlabel("t (D/U)")
@@ -513,10 +506,40 @@ def report(argv: list[str]) -> int:
         ax.set_ylim(0, 12)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-        ax.set_title("SPHERIC Test 6, OpenFOAM v1912 overset")
-        fig.tight_layout()
-        fig.savefig(a.figure, dpi=120)
-        print(f"wrote {a.figure}")
+        ax.set_title(f"OpenFOAM v1912: {titles[frame]}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    print(f"wrote {path}")
+
+
+def report(argv: list[str]) -> int:
+    """A Markdown table of finished runs (their result.json), with the mean over t = 3-7
+    and in its four unit intervals, and a picture of C_D(t) after the 0.1 moving average."""
+    p = argparse.ArgumentParser(prog="spheric_test6_openfoam.py report")
+    p.add_argument("dirs", nargs="+", type=Path)
+    p.add_argument("--figure", type=Path)
+    p.add_argument("--mps", nargs="*", type=Path, default=[], help="mps_petsc run directories to draw beside")
+    a = p.parse_args(argv)
+    ref = CD_REFERENCES["spheric_test6_re100"]
+    print("| frame | Re | D/h | max Co | cells | steps | solver wall s | ranks | mean C_D 3–7 | pressure | viscous "
+          "| means over 3–4, 4–5, 5–6, 6–7 | peak raw (t) | peak, 0.1-average (t) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    curves = []
+    for d in a.dirs:
+        r = json.loads((d / "result.json").read_text())
+        t, cd, cd_p, cd_v = np.loadtxt(d / "cd.csv", delimiter=",", skiprows=1).T
+        parts = [f"{window_mean(t, cd, lo, lo + 1):.3f}" for lo in (3, 4, 5, 6)]
+        means = [window_mean(t, y, 3.0, 7.0) for y in (cd, cd_p, cd_v)]
+        print(f"| {r.get('frame', 'box')} | {r['re']:g} | {r['cells_per_d']} | {r['max_co']:g} | {r['cells']} | {r['time_steps']} "
+              f"| {r['wall_s'].get('solver', float('nan')):.0f} | {r['ranks']} | {means[0]:.3f} "
+              f"| {means[1]:.3f} | {means[2]:.3f} | {', '.join(parts)} "
+              f"| {r['peak_raw'][0]:.2f} ({r['peak_raw'][1]:.3f}) "
+              f"| {r['peak_0.1_average'][0]:.2f} ({r['peak_0.1_average'][1]:.3f}) |")
+        frame = r.get("frame", "box")
+        curves.append((frame, f"Re {r['re']:g}, D/h = {r['cells_per_d']}, Co {r['max_co']:g}", t,
+                       moving_average(t, cd, 0.1)))
+    if a.figure:
+        figure(curves, a.mps, a.figure, ref)
     return 0
 
 
@@ -532,6 +555,8 @@ def main() -> int:
     p.add_argument("--max-co", type=float, default=0.5)
     p.add_argument("--frame", choices=("box", "body"), default="box",
                    help="box: the test as defined, overset meshes; body: a channel in the square's frame")
+    p.add_argument("--upstream", type=float, default=UPSTREAM, help="body frame: inlet's distance ahead of the centre")
+    p.add_argument("--downstream", type=float, default=DOWNSTREAM, help="body frame: outlet's distance behind it")
     a = p.parse_args()
     env = dict(os.environ)
     env.setdefault("WM_PROJECT_DIR", "/usr/share/openfoam")
@@ -549,7 +574,7 @@ def main() -> int:
         walls["mesh"] += run(case, ["topoSet"], "topoSet2", env)
         walls["mesh"] += run(case, ["setFields"], "setFields", env)
     else:
-        write_channel_case(case, a.cells_per_d, a.re, a.end, a.max_co, a.ranks)
+        write_channel_case(case, a.cells_per_d, a.re, a.end, a.max_co, a.ranks, a.upstream, a.downstream)
         application = "pimpleFoam"
         walls["mesh"] = run(case, ["blockMesh"], "blockMesh", env)
     solver = [application]
@@ -580,7 +605,7 @@ def main() -> int:
     result = {
         "tool": "OpenFOAM v1912 " + ("overPimpleDyMFoam (overset, inverseDistance)" if a.frame == "box"
                                      else "pimpleFoam in the square's frame"),
-        "frame": a.frame,
+        "frame": a.frame, "channel": [a.downstream, a.upstream] if a.frame == "body" else None,
         "re": a.re, "cells_per_d": a.cells_per_d, "ranks": a.ranks, "max_co": a.max_co,
         "cells": cells, "time_steps": int(len(t)), "t_end": float(t[-1]), "status": status,
         "mean_cd_3_7": window_mean(t, cd, 3.0, 7.0), "mean_cd_pressure_3_7": window_mean(t, cd_p, 3.0, 7.0),
