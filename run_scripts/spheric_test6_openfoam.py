@@ -1,8 +1,10 @@
 """A grid solver's SPHERIC Test 6: the moving square in OpenFOAM v1912 (overPimpleDyMFoam).
 
     python run_scripts/spheric_test6_openfoam.py OUTDIR --cells-per-d N [--re 100]
-           [--ranks {1,2}] [--end 7] [--max-co 0.5]
-    python run_scripts/spheric_test6_openfoam.py report OUTDIR [OUTDIR ...] [--figure PNG]
+           [--frame {box,body}] [--ranks {1,2}] [--end 7] [--max-co 0.5]
+           [--upstream 6 --downstream 14]
+    python run_scripts/spheric_test6_openfoam.py report OUTDIR [OUTDIR ...]
+           [--mps RUNDIR ...] [--figure PNG]
 
 A benchmark, not a test: it checks the reference value the project's Test 6 runs are
 held to (mean C_D over t = 3-7 of 1.87 at Re = 100, docs/spheric-test6.md) with an
@@ -18,6 +20,12 @@ force on the square opposing its motion, per unit span (the mesh is one cell thi
 
 How it is built
 ---------------
+Two frames: ``--frame box`` (the default) is the test as defined, described below;
+``--frame body`` is a fixed-mesh channel in the square's frame (write_channel_case), the
+box without its end walls. Measured on the development machine (docs/results/
+spheric_test6.md): at Re = 100 the channel gives 2.169, 2.031, 1.991, 1.988 at
+D/h = 10, 20, 40, 60 and the box 2.06-2.07 at D/h = 20-40.
+
 - Overset (chimera) meshes, as in the v1912 tutorial incompressible/overPimpleDyMFoam/
   simpleRotor: a uniform background block covering the box, and a body block of the same
   cell size, (x_c +- 1) x (y_c +- 1) around the square, from which subsetMesh removes the
