@@ -1,5 +1,6 @@
-"""The PPE's KSP tolerance against accuracy and time on the dam break, original scheme (issue 18,
-"cheaper pressure solves at equal accuracy"; docs/results/performance.md).
+"""The PPE's KSP tolerance and BoomerAMG options against accuracy and time, from rest and from a
+developed flow, original scheme (issue 18, "cheaper pressure solves at equal accuracy";
+docs/results/performance.md, "the step in a developed flow").
 
     python run_scripts/ppe_tolerance.py seeds OUTDIR [--l0 0.003] [--seeds 4] [--end 0.35] [--rtols 1e-8 1e-6 1e-4]
                                          [--set NAME="-ppe_... -ppe_..." ...]
@@ -8,17 +9,18 @@
     python run_scripts/ppe_tolerance.py report OUTDIR
 
 ``seeds``: cases/dam_break.yaml as shipped (adaptive Δt, Courant 0.15) at ``--l0``, from
-``particles.jitter=1e-6`` starts (``particles.seed`` = 1 … SEEDS), once per ``-ppe_ksp_rtol``,
-1 rank, one run at a time, the tolerances alternated within each seed so that load hits them
-alike. A jitter of 1e-6 l0 is a sample of the same flow: the spread over the seeds is the
+``particles.jitter=1e-6`` starts (``particles.seed`` = 1 … SEEDS), once per ``-ppe_ksp_rtol``
+and per ``--set`` of flags, 1 rank, one run at a time, the settings alternated within each seed
+so that load hits them alike. A jitter of 1e-6 l0 is a sample of the same flow: the spread over the seeds is the
 front's own run-to-run scatter, against which a tolerance's effect is judged. Per run: the
 end reached, the front's RMS of Z = x/a against the interFoam front (α = 0.5 and 0.1,
 run_scripts/lsmps_dam_break.front_against_reference), the mean CG iterations a step, the
 whole run's wall time and the solve phase (``mps:solve`` of ``-log_view``).
 
 ``steps``: from a checkpoint of a developed flow (``--checkpoint``, e.g. the 1e5-particle dam
-break at t = 0.14 s; any case: the run uses the case the checkpoint holds, on ``--ranks``), (a) one step at each tolerance and at rtol 1e-12, whose pressures
-(sorted by particle id) give the solver's own error, max |P − P_1e-12| / max P; (b) STEPS
+break at t = 0.14 s; any case: the runs use the case the checkpoint holds, on ``--ranks``),
+(a) one step at each tolerance and at rtol 1e-12, whose pressures (sorted by particle id)
+give the solver's own error, max |P − P_1e-12| / max P; (b) STEPS
 steps at each tolerance (and each further ``--set`` of PETSc flags, e.g. BoomerAMG's), REPEAT
 times, alternated, for the time a step and its phases.
 
