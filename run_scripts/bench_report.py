@@ -22,12 +22,13 @@ PHASES = ("mps:neighbours", "mps:halo", "mps:pnd", "mps:explicit", "mps:assembly
           "mps:correction", "mps:boundaries", "mps:diagnostics", "mps:output")
 
 
-def phase_times(path):
+def phase_times(path, names=PHASES):
+    """Seconds of each event in ``names`` (the max over ranks) from a -log_view file."""
     out = {}
     with open(path) as fh:
         for line in fh:
             parts = line.split()
-            if parts and parts[0] in PHASES and len(parts) > 3:
+            if parts and parts[0] in names and len(parts) > 3:
                 out[parts[0]] = float(parts[3])
     return out
 

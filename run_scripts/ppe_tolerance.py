@@ -173,21 +173,10 @@ def report(out: str) -> None:
             n_steps = int(step[-1] - step[0])  # from the restart's first row (diagnostics.every apart)
             per_step = (wall[-1] - wall[0]) / n_steps
             n = int(run.summary["n_particles"])
-            t = _events(os.path.join(d, "log_view.txt"))
+            t = phase_times(os.path.join(d, "log_view.txt"), ("mps:solve", "PCSetUp", "PCApply"))
             print(f"| {name} | {n} | {n_steps} | {per_step:.4f} | {per_step / n * 1e6:.2f} | "
                   f"{np.mean(diag['ksp_iterations'][1:]):.2f} | {t.get('mps:solve', np.nan):.2f} | "
                   f"{t.get('PCSetUp', np.nan):.2f} | {t.get('PCApply', np.nan):.2f} |")
-
-
-def _events(path: str) -> dict:
-    """Seconds (max over ranks) of the -log_view events named in the report."""
-    out = {}
-    with open(path) as fh:
-        for line in fh:
-            parts = line.split()
-            if parts and parts[0] in ("mps:solve", "PCSetUp", "PCApply", "KSPSolve") and len(parts) > 3:
-                out.setdefault(parts[0], float(parts[3]))
-    return out
 
 
 def main(argv=None) -> None:
