@@ -35,6 +35,31 @@ lowest). Over the averaging window (default: the drag's), run.json gets the mean
 the mean balance F̄ = mean(S_up − S_down) − (M_end − M_start)/T and their relative
 difference ``momentum_balance_error`` = (F̄ − mean drag)/|mean drag| (relative to the
 mean S_up when there is no body).
+
+**Where a gap comes from** (``budget: true``). The balance is the continuum's; the
+particles obey their own. Over one step the momentum of the water between the sections
+changes by exactly
+
+    M^{k+1} − M^k = Σ_{i∈CV^k} m Δu_s,i + [Σ_{i∈CV^{k+1}} − Σ_{i∈CV^k}] m u_s,i^{k+1},
+
+the stages' impulses on the particles that were inside at r^k (viscous + gravity,
+pressure correction, collision, shifting: the step keeps each one's Δu, module
+timestep) plus the momentum the particles carried across the sections. Dividing by Δt
+gives forces on the control volume's water: I_p, I_v, I_c, I_sh and the crossing rate C.
+In the continuum I_p = ΔS_p − F_p (the section pressures less the body's reaction),
+I_v = −F_v, C = ΔS_c (S split into its pressure part S_p = Σ P A K and its convective
+part S_c = Σ ρ u_s² A K) and there are no collision or shifting terms. So the gap
+splits exactly into
+
+    F̄ − F = (ΔS_p − F_p − I_p) + (ΔS_c − C) − (I_v + F_v) − I_c − I_sh + (Ṁ_stages − Ṁ),
+
+window means each: the pressure operator's force against the section pressures
+(``pressure``), the flux estimate against the particles' crossings (``convection``),
+the viscous force against the body's viscous drag, the collision and shifting impulses,
+and a closure residual that is round-off unless a boundary component changes particles
+inside the control volume (inflow and outflow must lie outside it). Columns
+``cv_pressure, cv_viscous, cv_collision, cv_shifting, cv_crossing, s_up_pressure,
+s_down_pressure`` (N/m); run.json's ``momentum_balance.budget``.
 """
 
 from __future__ import annotations
@@ -60,7 +85,11 @@ class MomentumBalance:
     SCHEMA = {"upstream_x": Leaf("float", None), "downstream_x": Leaf("float", None),
               "strip": Leaf("float", None, positive),
               "average_from": Leaf("float", None, non_negative, nullable=True),
-              "average_to": Leaf("float", None, positive, nullable=True)}
+              "average_to": Leaf("float", None, positive, nullable=True),
+              "budget": Leaf("bool", False)}
+    budget_columns = ("cv_pressure", "cv_viscous", "cv_collision", "cv_shifting", "cv_crossing",
+                      "s_up_pressure", "s_down_pressure")
+    STAGES = ("pressure", "viscous", "collision", "shifting")
 
     def __init__(self, case):
         p = case["diagnostics"]["momentum_balance"]
@@ -76,8 +105,13 @@ class MomentumBalance:
         end = p["average_to"] if p["average_to"] is not None else drag.get("average_to")
         self.window = (start, np.inf if end is None else end)
         self.has_body = bool(drag)
+        self.budget = bool(p.get("budget"))
+        if self.budget:
+            self.columns = self.columns + self.budget_columns
         self.sums = {"time": 0.0, "s_up": 0.0, "s_down": 0.0, "f_body": 0.0,
                      "m_start": 0.0, "t_start": 0.0, "m_end": 0.0, "t_end": 0.0, "started": 0.0}
+        if self.budget:  # Σ Δt·term over the window (the cv_ terms: the steps after its first)
+            self.sums.update({c: 0.0 for c in self.budget_columns + ("f_pressure", "f_viscous")})
         self.last = {c: 0.0 for c in self.columns}
 
     @classmethod
@@ -87,8 +121,33 @@ class MomentumBalance:
             raise CaseError(src, "diagnostics.momentum_balance", "upstream_x and downstream_x must differ")
         return p
 
+    def _budget_terms(self, sim, u_s: np.ndarray, x: np.ndarray, p_flux: np.ndarray) -> np.ndarray:
+        """This rank's [I_p, I_v, I_c, I_sh, C, S_p,up, S_p,down, F_p, F_v] of the last step
+        (module docstring), from the impulses the step kept."""
+        imp = sim.last.impulses
+        out = np.zeros(10)
+        out[5] = p_flux @ hat_weights(x, self.x_up, self.half)
+        out[6] = p_flux @ hat_weights(x, self.x_down, self.half)
+        bf = sim.body_force
+        if bf:
+            out[7], out[8] = self.sign * float(bf.pressure[0]), self.sign * float(bf.viscous[0])
+        if imp is None:  # before the first step
+            return out
+        lo, hi = sorted((self.x_up, self.x_down))
+        m_dt = self.density * self.cell / sim.dt
+        fluid = imp["fluid"]
+        was_in = fluid & (imp["position_k"] > lo) & (imp["position_k"] < hi)
+        now_in = fluid & (imp["position"] > lo) & (imp["position"] < hi)
+        for k, stage in enumerate(self.STAGES):
+            if stage in imp:
+                out[k] = m_dt * self.sign * imp[stage][was_in].sum()
+        u_end = self.sign * imp["velocity"]
+        out[4] = m_dt * (u_end[now_in].sum() - u_end[was_in].sum())
+        return out
+
     def _sample(self, sim) -> np.ndarray:
-        """Global [S_up, S_down, M, f_body, top_up, −bottom_up, top_down, −bottom_down]."""
+        """Global [S_up, S_down, M, f_body, top_up, −bottom_up, top_down, −bottom_down]
+        (then the budget's terms, :meth:`_budget_terms`, when it is on)."""
         ps = sim.particles
         fluid = ps.owned("kind") == FLUID
         x, y = ps.owned("position")[fluid, 0], ps.owned("position")[fluid, 1]
@@ -103,6 +162,9 @@ class MomentumBalance:
         if bf:  # a NoBodyForce is false
             # Each rank holds its share of the body's force (module forces).
             sums[3] = self.sign * float(bf.pressure[0] + bf.viscous[0])
+        if self.budget:
+            p_flux = ps.owned("pressure")[fluid] * self.cell
+            sums = np.concatenate([sums, self._budget_terms(sim, u_s, x, p_flux)])
         sums = sim.comm.sum(sums)
         joined = np.ones(len(x), bool)
         if sim.last.fluid_neighbours is not None and len(sim.last.fluid_neighbours) == ps.n_own:
@@ -113,14 +175,24 @@ class MomentumBalance:
             top = (y[near] + 0.5 * self.l0).max() if near.any() else -np.inf
             bottom = (y[near] - 0.5 * self.l0).min() if near.any() else np.inf
             extremes += [top, -bottom]
-        return np.concatenate([sums, sim.comm.max(np.array(extremes))])
+        return np.concatenate([sums[:4], sim.comm.max(np.array(extremes)), sums[4:]])
 
     def observe(self, sim) -> None:
-        s_up, s_down, m, f, top_up, nbot_up, top_down, nbot_down = self._sample(sim)
+        sample = self._sample(sim)
+        s_up, s_down, m, f, top_up, nbot_up, top_down, nbot_down = sample[:8]
         level = lambda top, nbot: float(top + nbot) if np.isfinite(top) else 0.0  # noqa: E731
         self.last = {"s_up": float(s_up), "s_down": float(s_down), "momentum_cv": float(m),
                      "f_body": float(f), "h_up": level(top_up, nbot_up), "h_down": level(top_down, nbot_down)}
+        if self.budget:
+            terms = dict(zip(self.budget_columns + ("f_pressure", "f_viscous"), map(float, sample[8:])))
+            self.last.update({c: terms[c] for c in self.budget_columns})
         if self.window[0] <= sim.time <= self.window[1] * (1 + 1e-12):
+            if self.budget:
+                # The stages' terms of the steps after the window's first sample add up to
+                # M's change between its first and last samples (module docstring).
+                for c in self.budget_columns + ("f_pressure", "f_viscous"):
+                    if self.sums["started"] or not c.startswith("cv_"):
+                        self.sums[c] += terms[c] * sim.dt
             if not self.sums["started"]:
                 self.sums.update(started=1.0, m_start=float(m), t_start=sim.time)
             self.sums["s_up"] += s_up * sim.dt
@@ -144,12 +216,29 @@ class MomentumBalance:
         balance = s_up - s_down - rate
         ref = abs(drag) if self.has_body else abs(s_up)
         end = None if np.isinf(self.window[1]) else self.window[1]
-        return {"momentum_balance": {"window": [self.window[0], end], "window_seconds": t,
-                                     "strip": 2.0 * self.half,
-                                     "mean_drag": drag, "mean_balance": balance, "mean_s_up": s_up,
-                                     "mean_s_down": s_down, "momentum_rate": rate,
-                                     "relative_to": "mean_drag" if self.has_body else "mean_s_up"},
+        out = {"window": [self.window[0], end], "window_seconds": t, "strip": 2.0 * self.half,
+               "mean_drag": drag, "mean_balance": balance, "mean_s_up": s_up,
+               "mean_s_down": s_down, "momentum_rate": rate,
+               "relative_to": "mean_drag" if self.has_body else "mean_s_up"}
+        if self.budget:
+            out["budget"] = self._budget_summary(t, span, s_up - s_down, rate, drag)
+        return {"momentum_balance": out,
                 "momentum_balance_error": (balance - drag) / ref if ref > 0 else None}
+
+    def _budget_summary(self, t: float, span: float, d_s: float, rate: float, drag: float) -> dict:
+        """The window's gap F̄ − F split into its parts (module docstring), N/m."""
+        mean = {c: self.sums[c] / t for c in ("s_up_pressure", "s_down_pressure", "f_pressure", "f_viscous")}
+        # The cv_ sums run over the steps after the window's first sample: their means over its span.
+        cv = {c: (self.sums[c] / span if span > 0 else 0.0) for c in self.budget_columns if c.startswith("cv_")}
+        d_sp = mean["s_up_pressure"] - mean["s_down_pressure"]
+        parts = {"pressure": d_sp - mean["f_pressure"] - cv["cv_pressure"],
+                 "convection": (d_s - d_sp) - cv["cv_crossing"],
+                 "viscous": -(cv["cv_viscous"] + mean["f_viscous"]),
+                 "collision": -cv["cv_collision"], "shifting": -cv["cv_shifting"],
+                 "closure": sum(cv.values()) - rate}
+        return {"gap": d_s - rate - drag, "parts": parts, "cv_means": cv,
+                "mean_s_up_pressure": mean["s_up_pressure"], "mean_s_down_pressure": mean["s_down_pressure"],
+                "mean_drag_pressure": mean["f_pressure"], "mean_drag_viscous": mean["f_viscous"]}
 
     def state(self) -> dict:
         return {"sums": self.sums, "last": self.last}

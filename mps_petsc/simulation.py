@@ -58,6 +58,8 @@ class Simulation:
 
             self.visc_solver = ViscousSolver(petsc_comm, case["viscous_solver"])
         self.body_force = BodyForce.from_case(case)
+        # Per-stage impulses kept by the step, only for the momentum budget (module momentum_balance).
+        self.record_impulses = bool((case["diagnostics"].get("momentum_balance") or {}).get("budget"))
         self.checks = Checks(case)
         self.pinned_total = {"blocks": 0, "steps": 0}  # over this process's steps (from a restart: since it)
         self.good = None

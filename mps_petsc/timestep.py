@@ -53,6 +53,7 @@ class StepInfo:
     outflow: int = 0  # fluid particles deleted by boundary components (this rank)
     pinned_blocks: int = 0  # PPE blocks with no Dirichlet row, one row pinned (all ranks)
     ppe_retried: bool = False  # the pressure solve failed once and was retried (ppe.RETRY_OPTIONS)
+    impulses: dict | None = None  # per owned particle, by stage (sim.record_impulses: _record_impulse)
 
 
 @dataclass
@@ -83,6 +84,7 @@ class StepState:
     wall_side: object = None  # lsmps_walls.FluidSide of the wall rows (scheme.wall_condition: neumann)
     grad_c: np.ndarray | None = None  # ∇C at r*, all pairs (shifting on)
     pins: ppe_blocks.Pins | None = None  # the PPE's blocks with no Dirichlet row, pinned
+    impulses: dict | None = None  # x^k, each stage's Δu_x, x and u_x before the boundaries (when asked)
 
     def take(self, name: str):
         """The field ``name``, which the state then forgets (its last use)."""
@@ -108,7 +110,7 @@ def skin_width(sim) -> float:
 def advance(sim) -> StepInfo:
     """Advance ``sim`` by one step of size ``sim.dt`` (thesis §3.1, steps 3–10)."""
     ps, info = sim.particles, StepInfo()
-    st = StepState(skin=skin_width(sim))
+    st = StepState(skin=skin_width(sim), impulses={} if sim.record_impulses else None)
 
     # ---- 3. ownership, halo and neighbour search at r^k --------------------------------
     halo = _ownership_and_halo(sim, st)
@@ -149,6 +151,7 @@ def advance(sim) -> StepInfo:
         halo.refresh(ps, ["velocity"])  # u^{k+1} of ghosts for the fitted ∇u
         _shift(sim, st, ppe_pairs)
     info.max_speed = _max_speed(sim)
+    _record_end_of_step(sim, st, info)  # diagnostics.momentum_balance.budget only
     # ---- 10. boundaries ---------------------------------------------------------------
     _boundaries(sim, info)
     return info
@@ -224,6 +227,8 @@ def _predict(sim, st: StepState, pairs_k: Pairs) -> None:
         sim.body_force.record_viscous(ps, visc_pairs, partial(sim.scheme.viscosity, ref=sim.ref), u, u_i,
                                       sim.physics.viscosity, sim.physics.density)
         n_own, dt = st.n_own, sim.dt
+        _record_impulse(st, "position_k", ps["position"][:n_own, 0])
+        _record_impulse(st, "viscous", u_star[:, 0] - u[:n_own, 0])  # ν∇²u + g
         ps["velocity"][:n_own] = u_star
         ps["position"][:n_own] += np.where(st.fluid[:, None], dt * u_star, 0.0)
         moving = sim.prescribed_motion()  # inflow buffer: moves with its own velocity
@@ -520,6 +525,7 @@ def _correct(sim, st: StepState, grad: np.ndarray) -> None:
     with phase("mps:correction"):
         du = -dt / sim.physics.density * grad
         du[~st.fluid] = 0.0  # only fluid particles are corrected
+        _record_impulse(st, "pressure", du[:, 0])
         ps["velocity"][:n_own] += du
         ps["position"][:n_own] += dt * du
 
@@ -530,6 +536,7 @@ def _collide(sim, st: StepState) -> None:
     ps, n_own, dt = sim.particles, st.n_own, sim.dt
     with phase("mps:correction"):
         du = collide(st.take("close"), ps["velocity"], st.kind, sim.scheme.restitution)
+        _record_impulse(st, "collision", du[:, 0])
         ps["velocity"][:n_own] += du
         ps["position"][:n_own] += dt * du
 
@@ -543,7 +550,29 @@ def _shift(sim, st: StepState, ppe_pairs: Pairs) -> None:
     with phase("mps:correction"):
         fit = lsmps.fit_for(ppe_pairs, sim.ref, radius=min(lsmps.RADIUS_RATIO * sim.ref.l0, sim.ref.re))
         surface = ps["free_surface"][: st.n_own]
+        before = ps["velocity"][: st.n_own, 0].copy() if st.impulses is not None else None
         shifting.shift(ps, fit, st.take("grad_c"), st.fluid, surface, sim.dt, sim.ref.l0, sim.scheme.shifting)
+        if before is not None:
+            _record_impulse(st, "shifting", ps["velocity"][: st.n_own, 0] - before)  # (δr·∇)u
+
+
+def _record_impulse(st: StepState, name: str, values: np.ndarray) -> None:
+    """Keep a copy of one stage's per-particle x values when a diagnostic asked for
+    them (``diagnostics.momentum_balance.budget``: the control volume's momentum by
+    stage, module momentum_balance); otherwise nothing is kept."""
+    if st.impulses is not None:
+        st.impulses[name] = np.array(values, dtype=float)
+
+
+def _record_end_of_step(sim, st: StepState, info: StepInfo) -> None:
+    """x^{k+1}, u_x^{k+1} and the fluid mask of the owned particles, before the boundary
+    components change the particle set, beside the stages' impulses (when asked)."""
+    if st.impulses is not None:
+        ps = sim.particles
+        _record_impulse(st, "position", ps["position"][: st.n_own, 0])
+        _record_impulse(st, "velocity", ps["velocity"][: st.n_own, 0])
+        st.impulses["fluid"] = st.fluid.copy()
+        info.impulses = st.impulses
 
 
 def _max_speed(sim) -> float:

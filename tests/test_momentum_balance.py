@@ -10,6 +10,8 @@
   uncertain by M's own fluctuation). MPS pressure is noisy (±20 % of S per sample), so
   the bound is what 0.2 s of flow can resolve; longer windows tighten it
   (docs/results for the 8 s runs).
+* The budget (``budget: true``) accounts for the control volume's momentum stage by
+  stage: its closure residual is round-off, on 1 and 2 ranks, with every stage acting.
 """
 
 from __future__ import annotations
@@ -91,6 +93,42 @@ def test_momentum_balance_closes_within_its_sampling_error(tmp_path, body, ranks
     assert mb["mean_s_up"] == pytest.approx(col["s_up"].mean(), rel=0.05)
     assert summary["momentum_balance_error"] == pytest.approx(
         gap / (abs(mb["mean_drag"]) if body else abs(mb["mean_s_up"])), rel=1e-9)
+
+
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_momentum_budget_accounts_for_every_stage(tmp_path, ranks):
+    """Dam break at 12 mm to 0.1 s with shifting on and the collision widened to 0.9 l0,
+    so that pressure, viscous, collision and shifting impulses all act on the water
+    between two sections. The stages' impulses plus the momentum carried across the
+    sections must equal the sampled change of M (module docstring): the closure is a sum
+    of ~10^3 terms of up to ~10^3 N/m, so round-off is ~1e-10 of S_up; a stage the step
+    forgot to record would leave its whole mean there (collision: ~1 N/m here)."""
+    out = tmp_path / "out"
+    budget = "{upstream_x: 0.03, downstream_x: 0.25, strip: 0.024, average_from: 0.02, budget: true}"
+    r = run_program([CASES / "dam_break.yaml", "time.end=0.1", f"diagnostics.momentum_balance={budget}",
+                     "scheme.shifting.enabled=true", "scheme.collision.distance=0.9",
+                     "scheme.collision.solid_distance=0.9", f"output.dir={out}"], n=ranks, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    mb = json.loads((out / "run.json").read_text())["momentum_balance"]
+    parts = mb["budget"]["parts"]
+    assert abs(parts["closure"]) <= 1e-10 * abs(mb["mean_s_up"]), parts
+    assert sum(parts.values()) == pytest.approx(mb["budget"]["gap"], abs=1e-9 * abs(mb["mean_s_up"]))
+    assert mb["budget"]["gap"] == pytest.approx(mb["mean_balance"] - mb["mean_drag"], abs=1e-9 * abs(mb["mean_s_up"]))
+    rows = list(csv.DictReader(open(out / "diagnostics.csv")))
+    for stage in ("cv_pressure", "cv_collision", "cv_shifting"):  # each stage acted
+        assert any(float(x[stage]) != 0.0 for x in rows), stage
+
+
+def test_budget_columns_only_when_asked(tmp_path):
+    """Without ``budget`` the step keeps no impulses and the columns are today's."""
+    out = tmp_path / "out"
+    r = run_program([_channel(tmp_path, True), "time.end=0.002", "diagnostics.momentum_balance.average_from=0.0",
+                     f"output.dir={out}"])
+    assert r.returncode == 0, r.stderr[-2000:]
+    header = open(out / "diagnostics.csv").readline().strip().split(",")
+    assert "s_up" in header and not any(c.startswith("cv_") for c in header)
+    mb = json.loads((out / "run.json").read_text())["momentum_balance"]
+    assert "mean_balance" in mb and "budget" not in mb
 
 
 def test_shedding_period_of_a_noisy_sine():
