@@ -29,12 +29,15 @@ linear P). The momentum in the control volume is M = Σ_{x_down < x_i < x_up} ρ
 
 Columns each diagnostics step: ``s_up, s_down`` (N/m), ``momentum_cv`` (N s/m),
 ``f_body`` (the body's force along ŝ, pressure + viscous, N/m; 0 without a drag
-diagnostic), ``h_up, h_down`` (the water level at each section, m: the top of the
+diagnostic or when the body is not between the sections), ``h_up, h_down`` (the water level at each section, m: the top of the
 highest fluid particle with two fluid neighbours in the strip, above the bottom of the
 lowest). Over the averaging window (default: the drag's), run.json gets the mean drag,
 the mean balance F̄ = mean(S_up − S_down) − (M_end − M_start)/T and their relative
 difference ``momentum_balance_error`` = (F̄ − mean drag)/|mean drag| (relative to the
-mean S_up when there is no body).
+mean S_up when there is no body). The drag's body counts only if it lies between the
+sections as placed at the start (a section through it is a case error): sections
+beside a body give a control volume whose balance is zero, and control volumes side by
+side add up, their gaps and every part of them (S at a shared section cancels).
 
 **Where a gap comes from** (``budget: true``). The balance is the continuum's; the
 particles obey their own. Over one step the momentum of the water between the sections
@@ -104,7 +107,9 @@ class MomentumBalance:
         start = p["average_from"] if p["average_from"] is not None else drag.get("average_from", 0.2)
         end = p["average_to"] if p["average_to"] is not None else drag.get("average_to")
         self.window = (start, np.inf if end is None else end)
-        self.has_body = bool(drag)
+        # The body's force enters the balance only if the body lies between the sections
+        # (a control volume beside it has no body in it: its balance is S_up − S_down − dM/dt = 0).
+        self.has_body = bool(drag) and self._body_between(case, drag["body"])
         self.budget = bool(p.get("budget"))
         if self.budget:
             self.columns = self.columns + self.budget_columns
@@ -114,11 +119,26 @@ class MomentumBalance:
             self.sums.update({c: 0.0 for c in self.budget_columns + ("f_pressure", "f_viscous")})
         self.last = {c: 0.0 for c in self.columns}
 
+    def _body_between(self, case, name: str) -> bool:
+        """Whether the drag's body (as placed at the start) lies between the sections."""
+        lo, hi = sorted((self.x_up, self.x_down))
+        box = geometry.face_box(next(s for s in case["geometry"] if s.get("name") == name))
+        return lo < box[0][0] and box[1][0] < hi
+
     @classmethod
     def check(cls, params, case, src):
         p = resolve_params(cls.SCHEMA, params, src, "diagnostics.momentum_balance")
         if p["upstream_x"] == p["downstream_x"]:
             raise CaseError(src, "diagnostics.momentum_balance", "upstream_x and downstream_x must differ")
+        drag = case["diagnostics"].get("drag")
+        body = drag and next((s for s in case["geometry"] if s.get("name") == drag.get("body")), None)
+        if body:
+            box = geometry.face_box(body)
+            for key in ("upstream_x", "downstream_x"):
+                if box[0][0] < p[key] < box[1][0]:
+                    raise CaseError(src, f"diagnostics.momentum_balance.{key}",
+                                    f"the section x = {p[key]:g} cuts the body '{drag['body']}' "
+                                    f"(x from {box[0][0]:g} to {box[1][0]:g}): put it upstream or downstream of it")
         return p
 
     def _budget_terms(self, sim, u_s: np.ndarray, x: np.ndarray, p_flux: np.ndarray) -> np.ndarray:
@@ -129,7 +149,7 @@ class MomentumBalance:
         out[5] = p_flux @ hat_weights(x, self.x_up, self.half)
         out[6] = p_flux @ hat_weights(x, self.x_down, self.half)
         bf = sim.body_force
-        if bf:
+        if bf and self.has_body:
             out[7], out[8] = self.sign * float(bf.pressure[0]), self.sign * float(bf.viscous[0])
         if imp is None:  # before the first step
             return out
@@ -159,7 +179,7 @@ class MomentumBalance:
                          flux @ hat_weights(x, self.x_down, self.half),
                          self.density * self.cell * u_s[inside].sum(), 0.0])
         bf = sim.body_force
-        if bf:  # a NoBodyForce is false
+        if bf and self.has_body:  # a NoBodyForce is false
             # Each rank holds its share of the body's force (module forces).
             sums[3] = self.sign * float(bf.pressure[0] + bf.viscous[0])
         if self.budget:

@@ -119,6 +119,34 @@ def test_momentum_budget_accounts_for_every_stage(tmp_path, ranks):
         assert any(float(x[stage]) != 0.0 for x in rows), stage
 
 
+def test_control_volumes_side_by_side_add_up(tmp_path):
+    """The thesis's channel to 0.05 s, one control volume with the square and the same
+    flow cut at x = 0.36 (clear of the square, 0.2158–0.3154 m) into one beside it and
+    one with it: gaps and every part add up to round-off (S at the shared section
+    cancels, M and the impulses add), which holds only if the square's force is booked
+    in the control volume that holds it and in no other."""
+    def budget(name, up, down):
+        out = tmp_path / name
+        mb = f"{{upstream_x: {up}, downstream_x: {down}, strip: 0.0664, average_from: 0.01, budget: true}}"
+        r = run_program([SQUARE, "time.end=0.05", "diagnostics.drag.average_from=0.01",
+                         f"diagnostics.momentum_balance={mb}", f"output.dir={out}"])
+        assert r.returncode == 0, r.stderr[-2000:]
+        return json.loads((out / "run.json").read_text())["momentum_balance"]
+
+    whole, beside, holding = budget("whole", 0.4814, 0.083), budget("beside", 0.4814, 0.36), budget("holding", 0.36, 0.083)
+    assert beside["relative_to"] == "mean_s_up" and holding["relative_to"] == "mean_drag"
+    scale = 1e-9 * whole["mean_s_up"]  # round-off of sums of ~500 terms of ~10^3 N/m
+    assert beside["budget"]["gap"] + holding["budget"]["gap"] == pytest.approx(whole["budget"]["gap"], abs=scale)
+    for part, value in whole["budget"]["parts"].items():
+        assert beside["budget"]["parts"][part] + holding["budget"]["parts"][part] == pytest.approx(value, abs=scale), part
+
+
+def test_a_section_through_the_body_is_a_case_error(tmp_path):
+    r = run_program([SQUARE, "diagnostics.momentum_balance.upstream_x=0.25", "--check"])
+    assert r.returncode != 0
+    assert "cuts the body 'square'" in r.stderr and "upstream_x" in r.stderr
+
+
 def test_budget_columns_only_when_asked(tmp_path):
     """Without ``budget`` the step keeps no impulses and the columns are today's."""
     out = tmp_path / "out"
