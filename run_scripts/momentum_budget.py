@@ -89,13 +89,15 @@ def report(args) -> None:
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for name, l0_mm, j, mb, b, drag in sorted(rows, key=lambda r: (r[0].split("_")[0], -r[1], r[0])):
-        share = lambda v: f"{v:+.1f} ({100 * v / abs(drag):+.0f} %)"  # noqa: E731
+        # A control volume beside the body has no drag to compare with: N/m alone.
+        share = (lambda v: f"{v:+.1f} ({100 * v / abs(drag):+.0f} %)") if drag else (lambda v: f"{v:+.1f}")  # noqa: E731
         w = mb["window"]
         window = f"{w[0]:g}–{(w[1] if w[1] is not None else j['time']):g}"
         cells = [name, f"{l0_mm:g}", window, f"{j.get('mean_cd', float('nan')):.3f}", f"{drag:.1f}",
                  f"{mb['mean_balance']:.1f}", share(b["gap"])] + [share(b["parts"][p]) for p in PARTS]
         print("| " + " | ".join(cells) + " |")
-    print("\nN/m, and in brackets as a share of the mean drag; gap = balance − drag = the sum of the parts.")
+    print("\nN/m, and in brackets as a share of the mean drag (none where the control volume does not hold the body);"
+          " gap = balance − drag = the sum of the parts.")
 
 
 def main(argv=None) -> None:
