@@ -75,6 +75,13 @@ from .particles import FLUID
 from .schema import Leaf, non_negative, positive, resolve_params
 
 
+def _body_box(case) -> tuple | None:
+    """[min, max] of the faces of the drag's body as placed at the start (None without one)."""
+    name = (case["diagnostics"].get("drag") or {}).get("body")
+    body = next((s for s in case["geometry"] if name is not None and s.get("name") == name), None)
+    return geometry.face_box(body) if body is not None else None
+
+
 def hat_weights(x: np.ndarray, centre: float, half_width: float) -> np.ndarray:
     """K(x − centre) of a hat of half-width ``half_width`` with unit integral."""
     return np.maximum(0.0, 1.0 - np.abs(x - centre) / half_width) / half_width
@@ -109,7 +116,8 @@ class MomentumBalance:
         self.window = (start, np.inf if end is None else end)
         # The body's force enters the balance only if the body lies between the sections
         # (a control volume beside it has no body in it: its balance is S_up − S_down − dM/dt = 0).
-        self.has_body = bool(drag) and self._body_between(case, drag["body"])
+        box = _body_box(case)
+        self.has_body = box is not None and min(self.x_up, self.x_down) < box[0][0] and box[1][0] < max(self.x_up, self.x_down)
         self.budget = bool(p.get("budget"))
         if self.budget:
             self.columns = self.columns + self.budget_columns
@@ -119,29 +127,21 @@ class MomentumBalance:
             self.sums.update({c: 0.0 for c in self.budget_columns + ("f_pressure", "f_viscous")})
         self.last = {c: 0.0 for c in self.columns}
 
-    def _body_between(self, case, name: str) -> bool:
-        """Whether the drag's body (as placed at the start) lies between the sections."""
-        lo, hi = sorted((self.x_up, self.x_down))
-        box = geometry.face_box(next(s for s in case["geometry"] if s.get("name") == name))
-        return lo < box[0][0] and box[1][0] < hi
-
     @classmethod
     def check(cls, params, case, src):
         p = resolve_params(cls.SCHEMA, params, src, "diagnostics.momentum_balance")
         if p["upstream_x"] == p["downstream_x"]:
             raise CaseError(src, "diagnostics.momentum_balance", "upstream_x and downstream_x must differ")
-        drag = case["diagnostics"].get("drag")
-        body = drag and next((s for s in case["geometry"] if s.get("name") == drag.get("body")), None)
-        if body:
-            box = geometry.face_box(body)
+        box = _body_box(case)
+        if box is not None:
             for key in ("upstream_x", "downstream_x"):
                 if box[0][0] < p[key] < box[1][0]:
                     raise CaseError(src, f"diagnostics.momentum_balance.{key}",
-                                    f"the section x = {p[key]:g} cuts the body '{drag['body']}' "
+                                    f"the section x = {p[key]:g} cuts the body '{case['diagnostics']['drag']['body']}' "
                                     f"(x from {box[0][0]:g} to {box[1][0]:g}): put it upstream or downstream of it")
         return p
 
-    def _budget_terms(self, sim, u_s: np.ndarray, x: np.ndarray, p_flux: np.ndarray) -> np.ndarray:
+    def _budget_terms(self, sim, x: np.ndarray, p_flux: np.ndarray) -> np.ndarray:
         """This rank's [I_p, I_v, I_c, I_sh, C, S_p,up, S_p,down, F_p, F_v] of the last step
         (module docstring), from the impulses the step kept."""
         imp = sim.last.impulses
@@ -184,7 +184,7 @@ class MomentumBalance:
             sums[3] = self.sign * float(bf.pressure[0] + bf.viscous[0])
         if self.budget:
             p_flux = ps.owned("pressure")[fluid] * self.cell
-            sums = np.concatenate([sums, self._budget_terms(sim, u_s, x, p_flux)])
+            sums = np.concatenate([sums, self._budget_terms(sim, x, p_flux)])
         sums = sim.comm.sum(sums)
         joined = np.ones(len(x), bool)
         if sim.last.fluid_neighbours is not None and len(sim.last.fluid_neighbours) == ps.n_own:
