@@ -26,9 +26,7 @@ import os
 import subprocess
 import sys
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-sys.path.insert(0, ROOT)
+from launch import ROOT, mpirun, tree_env  # this tree's package first on sys.path, the project's mpirun line
 
 CHANNELS = {"thesis": "cases/square_546_stabilised.yaml", "deep": "cases/square_deep_546_stabilised.yaml"}
 VARIANTS = {"base": [], "nogc": ["scheme.gradient_condition=null"]}
@@ -41,16 +39,14 @@ def _name(channel: str, l0_mm: float, variant: str) -> str:
 
 
 def run(args) -> None:
-    from mps_petsc.launch import mpirun_command
-
     os.makedirs(args.outdir, exist_ok=True)
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    env = tree_env(ROOT)  # this tree's package, even from a frozen copy
     for channel in args.channels:
         for l0_mm in args.l0:
             for variant in args.variants:
                 l0 = l0_mm / 1000.0
                 out = os.path.join(args.outdir, _name(channel, l0_mm, variant))
-                launch = mpirun_command(args.ranks) if args.ranks > 1 else []
+                launch = mpirun(args.ranks) if args.ranks > 1 else []
                 cmd = [*launch, sys.executable, "-m", "mps_petsc", CHANNELS[channel],
                        f"particles.spacing={l0:g}", f"scheme.source_params.relaxation_time={TAU_PER_L0 * l0:.3g}",
                        *VARIANTS[variant], f"time.end={args.end}",

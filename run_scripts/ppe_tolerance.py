@@ -43,19 +43,18 @@ sys.path.insert(0, HERE)
 sys.path.insert(0, ROOT)
 
 from bench_report import phase_times  # noqa: E402
+from launch import mpirun, tree_env  # noqa: E402
 from lsmps_dam_break import front_against_reference, reference_front  # noqa: E402
 
 EXACT_RTOL = 1e-12  # the one-step reference solve: four orders below the tightest tolerance studied
 
 
 def _run(args: list[str], log: str, ranks: int = 1, case: str = "cases/dam_break.yaml") -> None:
-    """One run of ``case``; more than one rank under the project's mpirun line (mps_petsc.launch)."""
-    from mps_petsc.launch import mpirun_command
-
-    launch = mpirun_command(ranks) if ranks > 1 else []
+    """One run of ``case``; more than one rank under the project's mpirun line (run_scripts/launch.py)."""
+    launch = mpirun(ranks) if ranks > 1 else []
     cmd = [*launch, sys.executable, "-m", "mps_petsc", case, *args]
     print(" ".join(cmd), flush=True)
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    env = tree_env(ROOT)  # this tree's package, even from a frozen copy
     with open(log, "w") as fh:
         subprocess.run(cmd, cwd=ROOT, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, check=False, env=env)
 
