@@ -12,7 +12,7 @@ physics:
   viscosity: 1.0e-06
   gravity: [0.0, -9.81]
 particles: {spacing: 0.0166, radius_ratio: 2.1}
-time: {end: 1.0, dt: 0.0001, cfl: null}
+time: {end: 8.0, dt: 0.0001, cfl: null}
 scheme:
   free_surface: {beta: 0.97, min_neighbours: 0.5}
   negative_pressure: allow

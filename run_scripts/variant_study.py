@@ -52,10 +52,11 @@ ROWS = [
      (None, "1 s", None, None, "stable (dt = 1e-4 only)")),
     ("proposed source on CMPS+HL+HV (the project's pairing, not the thesis's), 546", "square_546_cmps_hl", [],
      (None, None, None, None, "not in the thesis")),
-    ("proposed, stabilised (beyond the thesis), 546", "square_546_stabilised", [],
+    # The stabilised case runs 8 s as shipped (it studies C_d); this table is the thesis's 1 s.
+    ("proposed, stabilised (beyond the thesis), 546", "square_546_stabilised", ["time.end=1.0"],
      (None, None, None, None, "not in the thesis")),
     ("proposed, stabilised (beyond the thesis), 2281", "square_546_stabilised",
-     ["particles.spacing=0.0083", "scheme.source_params.relaxation_time=0.00112"],  # tau_for(l0)
+     ["particles.spacing=0.0083", "scheme.source_params.relaxation_time=0.00112", "time.end=1.0"],  # tau_for(l0)
      (None, None, None, None, "not in the thesis")),
 ]
 DTS = (1e-3, 1e-4)

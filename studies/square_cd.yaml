@@ -10,7 +10,8 @@
 name: square_cd
 output: out/studies/square_cd
 timeout_s: 3600
-overrides: [diagnostics.progress_seconds=60, output.every=0.25]
+# time.end=1.0: the case runs 8 s as shipped; this study is the first second.
+overrides: [diagnostics.progress_seconds=60, output.every=0.25, time.end=1.0]
 # Finer spacings: the same case file by override, with the relaxation time tau_for(l0)
 # of run_scripts/make_square_cases.py (2.24 ms x l0 / 16.6 mm).
 cases:

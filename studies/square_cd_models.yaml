@@ -24,7 +24,8 @@
 name: square_cd_models
 output: out/studies/square_cd_models
 timeout_s: 1800
-overrides: [diagnostics.progress_seconds=60, output.every=0.01]
+# time.end=1.0: the case runs 8 s as shipped; this study is the first second.
+overrides: [diagnostics.progress_seconds=60, output.every=0.01, time.end=1.0]
 cases:
   - cases/square_546_stabilised.yaml
   - {case: cases/square_546_stabilised.yaml, name: square_2281_stabilised, overrides: [particles.spacing=0.0083, scheme.source_params.relaxation_time=0.00112]}  # tau_for(l0), make_square_cases.py
