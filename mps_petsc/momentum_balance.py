@@ -63,6 +63,20 @@ and a closure residual that is round-off unless a boundary component changes par
 inside the control volume (inflow and outflow must lie outside it). Columns
 ``cv_pressure, cv_viscous, cv_collision, cv_shifting, cv_crossing, s_up_pressure,
 s_down_pressure`` (N/m); run.json's ``momentum_balance.budget``.
+
+**Where in the depth** (``bands: [y_1, …, y_m]``, with the budget). For a horizontal
+slab y_a < y < y_b of the control volume, the pressure's x-force on its water in the
+continuum is ∫_{y_a}^{y_b} P(x_up) − P(x_down) dy, since its horizontal faces carry P
+along y only (the free surface carries none). So each slab's
+
+    ΔS_p,b − I_p,b,   S_p,b(x_s) = Σ_{y_a < y_i < y_b} P_i A K(x_i − x_s),
+
+(I_p,b: the pressure impulses on the particles in the slab at r^k) is zero in the
+continuum without a body, and the slabs' values less the body's pressure force add up to
+the ``pressure`` part. The heights cut the depth into m + 1 slabs (below y_1, …, above
+y_m); run.json's ``budget.bands`` lists each slab's edges, ΔS_p,b and I_p,b and their
+difference, window means in N/m. A pressure part beside a body is then placed in height:
+at the floor's rows, in the interior or at the surface.
 """
 
 from __future__ import annotations
@@ -96,7 +110,7 @@ class MomentumBalance:
               "strip": Leaf("float", None, positive),
               "average_from": Leaf("float", None, non_negative, nullable=True),
               "average_to": Leaf("float", None, positive, nullable=True),
-              "budget": Leaf("bool", False)}
+              "budget": Leaf("bool", False), "bands": Leaf("any", None, nullable=True)}
     budget_columns = ("cv_pressure", "cv_viscous", "cv_collision", "cv_shifting", "cv_crossing",
                       "s_up_pressure", "s_down_pressure")
     STAGES = ("pressure", "viscous", "collision", "shifting")
@@ -121,15 +135,26 @@ class MomentumBalance:
         self.budget = bool(p.get("budget"))
         if self.budget:
             self.columns = self.columns + self.budget_columns
+        # the slabs' edges in y (module docstring, "where in the depth"); none without bands
+        self.band_edges = np.array([-np.inf, *sorted(p.get("bands") or []), np.inf]) if p.get("bands") else None
         self.sums = {"time": 0.0, "s_up": 0.0, "s_down": 0.0, "f_body": 0.0,
                      "m_start": 0.0, "t_start": 0.0, "m_end": 0.0, "t_end": 0.0, "started": 0.0}
         if self.budget:  # Σ Δt·term over the window (the cv_ terms: the steps after its first)
             self.sums.update({c: 0.0 for c in self.budget_columns + ("f_pressure", "f_viscous")})
+        if self.band_edges is not None:  # per slab: S_p,up, S_p,down, I_p
+            self.sums["bands"] = np.zeros((len(self.band_edges) - 1, 3)).tolist()
         self.last = {c: 0.0 for c in self.columns}
 
     @classmethod
     def check(cls, params, case, src):
         p = resolve_params(cls.SCHEMA, params, src, "diagnostics.momentum_balance")
+        bands = p["bands"]
+        if bands is not None:
+            if not isinstance(bands, list) or not bands or any(
+                    isinstance(y, bool) or not isinstance(y, (int, float)) for y in bands) or len(set(bands)) < len(bands):
+                raise CaseError(src, "diagnostics.momentum_balance.bands", "expected a list of distinct heights (m)")
+            if not p["budget"]:
+                raise CaseError(src, "diagnostics.momentum_balance.bands", "needs budget: true (the slabs split its pressure part)")
         if p["upstream_x"] == p["downstream_x"]:
             raise CaseError(src, "diagnostics.momentum_balance", "upstream_x and downstream_x must differ")
         box = _body_box(case)
@@ -141,13 +166,20 @@ class MomentumBalance:
                                     f"(x from {box[0][0]:g} to {box[1][0]:g}): put it upstream or downstream of it")
         return p
 
-    def _budget_terms(self, sim, x: np.ndarray, p_flux: np.ndarray) -> np.ndarray:
+    def _budget_terms(self, sim, x: np.ndarray, y: np.ndarray, p_flux: np.ndarray) -> np.ndarray:
         """This rank's [I_p, I_v, I_c, I_sh, C, S_p,up, S_p,down, F_p, F_v] of the last step
-        (module docstring), from the impulses the step kept."""
+        (module docstring), from the impulses the step kept; with bands, then each slab's
+        [S_p,up, S_p,down, I_p]."""
         imp = sim.last.impulses
-        out = np.zeros(10)
-        out[5] = p_flux @ hat_weights(x, self.x_up, self.half)
-        out[6] = p_flux @ hat_weights(x, self.x_down, self.half)
+        n_bands = 0 if self.band_edges is None else len(self.band_edges) - 1
+        out = np.zeros(10 + 3 * n_bands)
+        k_up, k_down = hat_weights(x, self.x_up, self.half), hat_weights(x, self.x_down, self.half)
+        out[5] = p_flux @ k_up
+        out[6] = p_flux @ k_down
+        if n_bands:
+            slab = np.searchsorted(self.band_edges, y, side="right") - 1  # slab b: edges[b] <= y < edges[b+1]
+            out[10::3] = np.bincount(slab, p_flux * k_up, n_bands)
+            out[11::3] = np.bincount(slab, p_flux * k_down, n_bands)
         bf = sim.body_force
         if bf and self.has_body:
             out[7], out[8] = self.sign * float(bf.pressure[0]), self.sign * float(bf.viscous[0])
@@ -161,6 +193,9 @@ class MomentumBalance:
         for k, stage in enumerate(self.STAGES):
             if stage in imp:
                 out[k] = m_dt * self.sign * imp[stage][was_in].sum()
+        if n_bands and "pressure" in imp:
+            slab_k = np.searchsorted(self.band_edges, imp["position_k_y"], side="right") - 1
+            out[12::3] = m_dt * self.sign * np.bincount(slab_k[was_in], imp["pressure"][was_in], n_bands)
         u_end = self.sign * imp["velocity"]
         out[4] = m_dt * (u_end[now_in].sum() - u_end[was_in].sum())
         return out
@@ -184,7 +219,7 @@ class MomentumBalance:
             sums[3] = self.sign * float(bf.pressure[0] + bf.viscous[0])
         if self.budget:
             p_flux = ps.owned("pressure")[fluid] * self.cell
-            sums = np.concatenate([sums, self._budget_terms(sim, x, p_flux)])
+            sums = np.concatenate([sums, self._budget_terms(sim, x, y, p_flux)])
         sums = sim.comm.sum(sums)
         joined = np.ones(len(x), bool)
         if sim.last.fluid_neighbours is not None and len(sim.last.fluid_neighbours) == ps.n_own:
@@ -204,7 +239,7 @@ class MomentumBalance:
         self.last = {"s_up": float(s_up), "s_down": float(s_down), "momentum_cv": float(m),
                      "f_body": float(f), "h_up": level(top_up, nbot_up), "h_down": level(top_down, nbot_down)}
         if self.budget:
-            terms = dict(zip(self.budget_columns + ("f_pressure", "f_viscous"), map(float, sample[8:])))
+            terms = dict(zip(self.budget_columns + ("f_pressure", "f_viscous"), map(float, sample[8:18])))
             self.last.update({c: terms[c] for c in self.budget_columns})
         if self.window[0] <= sim.time <= self.window[1] * (1 + 1e-12):
             if self.budget:
@@ -213,6 +248,10 @@ class MomentumBalance:
                 for c in self.budget_columns + ("f_pressure", "f_viscous"):
                     if self.sums["started"] or not c.startswith("cv_"):
                         self.sums[c] += terms[c] * sim.dt
+                if self.band_edges is not None:  # S_p every sample, I_p (a step's) after the first
+                    slabs = np.asarray(self.sums["bands"]) + sample[18:].reshape(-1, 3) * sim.dt * np.array(
+                        [1.0, 1.0, 1.0 if self.sums["started"] else 0.0])
+                    self.sums["bands"] = slabs.tolist()
             if not self.sums["started"]:
                 self.sums.update(started=1.0, m_start=float(m), t_start=sim.time)
             self.sums["s_up"] += s_up * sim.dt
@@ -256,7 +295,16 @@ class MomentumBalance:
                  "viscous": -(cv["cv_viscous"] + mean["f_viscous"]),
                  "collision": -cv["cv_collision"], "shifting": -cv["cv_shifting"],
                  "closure": sum(cv.values()) - rate}
-        return {"gap": d_s - rate - drag, "parts": parts, "cv_means": cv,
+        out = {}
+        if self.band_edges is not None:
+            slabs = np.asarray(self.sums["bands"])
+            edges = [None if not np.isfinite(e) else float(e) for e in self.band_edges]
+            out["bands"] = []
+            for b, (sp_up, sp_down, i_p) in enumerate(slabs):
+                d_spb, i_pb = (sp_up - sp_down) / t, (i_p / span if span > 0 else 0.0)
+                out["bands"].append({"y": [edges[b], edges[b + 1]], "d_s_pressure": d_spb,
+                                     "cv_pressure": i_pb, "pressure": d_spb - i_pb})
+        return {"gap": d_s - rate - drag, "parts": parts, "cv_means": cv, **out,
                 "mean_s_up_pressure": mean["s_up_pressure"], "mean_s_down_pressure": mean["s_down_pressure"],
                 "mean_drag_pressure": mean["f_pressure"], "mean_drag_viscous": mean["f_viscous"]}
 

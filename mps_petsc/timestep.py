@@ -228,6 +228,7 @@ def _predict(sim, st: StepState, pairs_k: Pairs) -> None:
                                       sim.physics.viscosity, sim.physics.density)
         n_own, dt = st.n_own, sim.dt
         _record_impulse(st, "position_k", ps["position"][:n_own, 0])
+        _record_impulse(st, "position_k_y", ps["position"][:n_own, 1])  # the budget's slabs
         _record_impulse(st, "viscous", u_star[:, 0] - u[:n_own, 0])  # ν∇²u + g
         ps["velocity"][:n_own] = u_star
         ps["position"][:n_own] += np.where(st.fluid[:, None], dt * u_star, 0.0)

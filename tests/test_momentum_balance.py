@@ -104,7 +104,7 @@ def test_momentum_budget_accounts_for_every_stage(tmp_path, ranks):
     of ~10^3 terms of up to ~10^3 N/m, so round-off is ~1e-10 of S_up; a stage the step
     forgot to record would leave its whole mean there (collision: ~1 N/m here)."""
     out = tmp_path / "out"
-    budget = "{upstream_x: 0.03, downstream_x: 0.25, strip: 0.024, average_from: 0.02, budget: true}"
+    budget = "{upstream_x: 0.03, downstream_x: 0.25, strip: 0.024, average_from: 0.02, budget: true, bands: [0.05, 0.2]}"
     r = run_program([CASES / "dam_break.yaml", "time.end=0.1", f"diagnostics.momentum_balance={budget}",
                      "scheme.shifting.enabled=true", "scheme.collision.distance=0.9",
                      "scheme.collision.solid_distance=0.9", f"output.dir={out}"], n=ranks, timeout=300)
@@ -114,6 +114,16 @@ def test_momentum_budget_accounts_for_every_stage(tmp_path, ranks):
     assert abs(parts["closure"]) <= 1e-10 * abs(mb["mean_s_up"]), parts
     assert sum(parts.values()) == pytest.approx(mb["budget"]["gap"], abs=1e-9 * abs(mb["mean_s_up"]))
     assert mb["budget"]["gap"] == pytest.approx(mb["mean_balance"] - mb["mean_drag"], abs=1e-9 * abs(mb["mean_s_up"]))
+    # The slabs below 0.05 m, 0.05–0.2 m and above split the pressure part: their values
+    # less the body's pressure force (none here) add up to it, and their impulses to the
+    # control volume's, to round-off.
+    bands = mb["budget"]["bands"]
+    assert [b["y"] for b in bands] == [[None, 0.05], [0.05, 0.2], [0.2, None]]
+    assert sum(b["pressure"] for b in bands) - mb["budget"]["mean_drag_pressure"] == pytest.approx(
+        parts["pressure"], abs=1e-9 * abs(mb["mean_s_up"]))
+    assert sum(b["cv_pressure"] for b in bands) == pytest.approx(
+        mb["budget"]["cv_means"]["cv_pressure"], abs=1e-9 * abs(mb["mean_s_up"]))
+    assert all(b["d_s_pressure"] != 0.0 for b in bands[:2])  # the column fills the lower two
     rows = list(csv.DictReader(open(out / "diagnostics.csv")))
     for stage in ("cv_pressure", "cv_collision", "cv_shifting"):  # each stage acted
         assert any(float(x[stage]) != 0.0 for x in rows), stage
@@ -145,6 +155,15 @@ def test_a_section_through_the_body_is_a_case_error(tmp_path):
     r = run_program([SQUARE, "diagnostics.momentum_balance.upstream_x=0.25", "--check"])
     assert r.returncode != 0
     assert "cuts the body 'square'" in r.stderr and "upstream_x" in r.stderr
+
+
+@pytest.mark.parametrize("bands, words", [("[0.1, 0.1]", "distinct heights"), ("0.1", "distinct heights"),
+                                           ("[0.1]", "needs budget: true")])
+def test_bad_bands_are_a_case_error(bands, words):
+    budget = "" if words == "needs budget: true" else ", budget: true"
+    mb = f"{{upstream_x: 0.4814, downstream_x: 0.36, strip: 0.0664, bands: {bands}{budget}}}"
+    r = run_program([SQUARE, f"diagnostics.momentum_balance={mb}", "--check"])
+    assert r.returncode == 2 and "diagnostics.momentum_balance.bands" in r.stderr and words in r.stderr, r.stderr
 
 
 def test_budget_columns_only_when_asked(tmp_path):
