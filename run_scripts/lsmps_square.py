@@ -53,6 +53,7 @@ RUNS = {  # name: (l0, Δt overrides, end, further overrides); the thesis's chan
     "cfl0.1_16.6": (0.0166, ["time.dt=1e-3", "time.cfl=0.1"], 1.0, []),
     "cfl0.1_8.3": (0.0083, ["time.dt=1e-3", "time.cfl=0.1"], 1.0, []),
     "cfl0.2_16.6_8s": (0.0166, ADAPTIVE, 8.0, []), "cfl0.2_8.3_8s": (0.0083, ADAPTIVE, 8.0, []),
+    "cfl0.2_4.15_8s": (0.00415, ADAPTIVE, 8.0, []),
 }
 # the pnd test at β = 0.8 instead of the case's 0.97, the centroid test beside it: the wake's
 # sparse but surrounded particles are no longer surface
