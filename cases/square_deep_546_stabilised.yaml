@@ -2,6 +2,7 @@
 # Beyond the thesis (make_square_cases.py, STABILISED): the proposed source (3.6) with the thesis's alpha, beta1, beta2, gamma,
 # negative pressure allowed and the gradient condition, plus a density relaxation tau = 2.24 ms x l0 / 16.6 mm, a collision at 0.5 l0,
 # original gradient and Laplacian, a buffered outlet and the drag by surface pressure.
+# It runs 8 s (about ten shedding periods in the thesis's channel) for the mean C_d over 0.2-8 s and its interval (analysis drag).
 # Channel design and particle counts: run_scripts/make_square_cases.py (this file is written by it).
 # l0 = 0.0166 m, square side 0.0996 m (6 l0), top 6 l0 = 0.0996 m below the surface,
 # water depth 0.4980 m, channel 1.5936 m, free stream 1.0405 m/s (right to left), dt = 0.0001 s,

@@ -244,6 +244,7 @@ def main():
             "alpha, beta1, beta2, gamma,\n# negative pressure allowed and the gradient condition, plus a density "
             "relaxation tau = 2.24 ms x l0 / 16.6 mm, a collision at 0.5 l0,\n# original gradient and Laplacian, a buffered outlet "
             "and the drag by surface pressure.")
+    EIGHT_S = "\n# It runs 8 s (about ten shedding periods in the thesis's channel) for the mean C_d over 0.2-8 s and its interval (analysis drag)."
     # These two study C_d, so they run 8 s (issue 17, item 4): about ten shedding periods of
     # the thesis's channel after the start-up (St ≈ 0.13, 0.74 s; 10.1 periods measured at
     # 16.6 mm over 0.2–8 s, docs/results/channel_momentum.md). The mean is over 0.2 s to the end.
@@ -255,7 +256,8 @@ def main():
         scheme = dict(STABILISED, source_params=dict(STABILISED["source_params"], relaxation_time=tau_for(sp)))
         write(f"square_{tag}_stabilised.yaml", *channel(
             f"square_{tag}_stabilised", sp, 6 * k, 6 * k, 1.0405, 1.0e-4, scheme,
-            f"Case 3's set-up ({thesis}), l0 = {sp} m, the proposed model stabilised." + note, end=8.0, stabilised=True))
+            f"Case 3's set-up ({thesis}), l0 = {sp} m, the proposed model stabilised." + note + EIGHT_S, end=8.0,
+            stabilised=True))
 
     # A deep channel, beyond the thesis: the same square, submergence and model, with
     # the blockage cut from 35 % to 20 % (gap under the square 0.3 m, depth 0.5 m) and
@@ -270,7 +272,7 @@ def main():
         write(f"square_deep_{tag}_stabilised.yaml", *channel(
             f"square_deep_{tag}_stabilised", sp, 6 * k, 6 * k, 1.0405, 1.0e-4, scheme,
             f"Case 3's square and submergence ({thesis}) in a deep channel (20 % blockage), l0 = {sp} m, the "
-            "proposed model stabilised." + note, end=8.0, stabilised=True, length_cells=96, gap_cells=18, downstream_cells=60))
+            "proposed model stabilised." + note + EIGHT_S, end=8.0, stabilised=True, length_cells=96, gap_cells=18, downstream_cells=60))
 
 
 if __name__ == "__main__":
