@@ -65,11 +65,11 @@ inside the control volume (inflow and outflow must lie outside it). Columns
 s_down_pressure`` (N/m); run.json's ``momentum_balance.budget``.
 
 **Where in the depth** (``bands: [y_1, …, y_m]``, with the budget). For a horizontal
-slab y_a < y < y_b of the control volume, the pressure's x-force on its water in the
+slab y_a ≤ y < y_b of the control volume, the pressure's x-force on its water in the
 continuum is ∫_{y_a}^{y_b} P(x_up) − P(x_down) dy, since its horizontal faces carry P
 along y only (the free surface carries none). So each slab's
 
-    ΔS_p,b − I_p,b,   S_p,b(x_s) = Σ_{y_a < y_i < y_b} P_i A K(x_i − x_s),
+    ΔS_p,b − I_p,b,   S_p,b(x_s) = Σ_{y_a ≤ y_i < y_b} P_i A K(x_i − x_s),
 
 (I_p,b: the pressure impulses on the particles in the slab at r^k) is zero in the
 continuum without a body, and the slabs' values less the body's pressure force add up to
