@@ -166,14 +166,14 @@ class MomentumBalance:
                                     f"(x from {box[0][0]:g} to {box[1][0]:g}): put it upstream or downstream of it")
         return p
 
-    def _budget_terms(self, sim, x: np.ndarray, y: np.ndarray, p_flux: np.ndarray) -> np.ndarray:
+    def _budget_terms(self, sim, y: np.ndarray, k_up: np.ndarray, k_down: np.ndarray,
+                      p_flux: np.ndarray) -> np.ndarray:
         """This rank's [I_p, I_v, I_c, I_sh, C, S_p,up, S_p,down, F_p, F_v] of the last step
         (module docstring), from the impulses the step kept; with bands, then each slab's
-        [S_p,up, S_p,down, I_p]."""
+        [S_p,up, S_p,down, I_p]. k_up, k_down: the sections' hat weights of the fluid."""
         imp = sim.last.impulses
         n_bands = 0 if self.band_edges is None else len(self.band_edges) - 1
         out = np.zeros(10 + 3 * n_bands)
-        k_up, k_down = hat_weights(x, self.x_up, self.half), hat_weights(x, self.x_down, self.half)
         out[5] = p_flux @ k_up
         out[6] = p_flux @ k_down
         if n_bands:
@@ -210,8 +210,8 @@ class MomentumBalance:
         flux = (ps.owned("pressure")[fluid] + self.density * u_s**2) * self.cell
         lo, hi = sorted((self.x_up, self.x_down))
         inside = (x > lo) & (x < hi)
-        sums = np.array([flux @ hat_weights(x, self.x_up, self.half),
-                         flux @ hat_weights(x, self.x_down, self.half),
+        k_up, k_down = hat_weights(x, self.x_up, self.half), hat_weights(x, self.x_down, self.half)
+        sums = np.array([flux @ k_up, flux @ k_down,
                          self.density * self.cell * u_s[inside].sum(), 0.0])
         bf = sim.body_force
         if bf and self.has_body:  # a NoBodyForce is false
@@ -219,7 +219,7 @@ class MomentumBalance:
             sums[3] = self.sign * float(bf.pressure[0] + bf.viscous[0])
         if self.budget:
             p_flux = ps.owned("pressure")[fluid] * self.cell
-            sums = np.concatenate([sums, self._budget_terms(sim, x, y, p_flux)])
+            sums = np.concatenate([sums, self._budget_terms(sim, y, k_up, k_down, p_flux)])
         sums = sim.comm.sum(sums)
         joined = np.ones(len(x), bool)
         if sim.last.fluid_neighbours is not None and len(sim.last.fluid_neighbours) == ps.n_own:
