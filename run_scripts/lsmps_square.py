@@ -1,7 +1,7 @@
 """The least-squares preset on the stabilised square's channel (issue 16's square figures;
 docs/results/lsmps_square.md).
 
-    python run_scripts/lsmps_square.py --run OUTDIR [NAME ...] [--ranks N]   # the runs (1 rank each unless --ranks, one after another), then the table
+    python run_scripts/lsmps_square.py --run OUTDIR [NAME ...] [--ranks N] [--resume]   # the runs (1 rank each unless --ranks, one after another), then the table
     python run_scripts/lsmps_square.py OUTDIR                    # the table from runs already there
     python run_scripts/lsmps_square.py OUTDIR --figure PNG       # and C_d(t) of the 8 s runs (0.25 s moving mean)
 
@@ -23,6 +23,9 @@ pnd surface test at β = 0.8 (``beta0.8_*``):
   velocity enters the source instead of the wall pressure's extrapolation; with the
   preset's ``full`` the ring and the first fluid row form a checkerboard and C_d over
   0.1–0.3 s is 46 (16.6 mm) and 10 (8.3 mm).
+
+Each run writes a checkpoint every 10 wall minutes (the newest two kept); ``--resume``
+continues each named run from its newest one (the 4.15 mm deep channel takes hours).
 
 Columns: mean C_d over 0.2 s to the run's end (run.json's ``mean_cd``) with the 95 % batch-means
 interval of ``mps_petsc.post.analysis.drag_mean``; the step to the
@@ -61,7 +64,7 @@ BETA = ["scheme.free_surface.beta=0.8"]
 for l0, end in ((0.0166, 1.0), (0.0083, 1.0), (0.00415, 1.0), (0.0166, 8.0), (0.0083, 8.0), (0.00415, 8.0)):
     RUNS[f"beta0.8_{l0 * 1e3:g}" + ("_8s" if end > 1 else "")] = (l0, ADAPTIVE, end, BETA)
 # the deep channel (not choked), the same settings over 8 s
-for l0 in (0.0166, 0.0083):
+for l0 in (0.0166, 0.0083, 0.00415):
     RUNS[f"deep_beta0.8_{l0 * 1e3:g}_8s"] = (l0, ADAPTIVE, 8.0, BETA)
 
 
@@ -69,7 +72,7 @@ def case_of(name: str) -> str:
     return DEEP if name.startswith("deep_") else THESIS
 
 
-def run_all(outdir: str, names=(), ranks: int = 1) -> None:
+def run_all(outdir: str, names=(), ranks: int = 1, resume: bool = False) -> None:
     env = tree_env(ROOT)
     for name, (l0, dt, end, extra) in RUNS.items():
         if names and name not in names:
@@ -77,7 +80,7 @@ def run_all(outdir: str, names=(), ranks: int = 1) -> None:
         launch = mpirun(ranks) if ranks > 1 else []
         cmd = [*launch, sys.executable, "-m", "mps_petsc", case_of(name), *OVERRIDES, *dt, *extra,
                f"particles.spacing={l0}", f"time.end={end}", "output.every=0.01", "diagnostics.every=10",
-               f"output.dir={os.path.join(outdir, name)}"]
+               "checkpoint.every_seconds=600", f"output.dir={os.path.join(outdir, name)}", *(["--resume"] if resume else [])]
         print(" ".join(cmd), flush=True)
         subprocess.run(cmd, cwd=ROOT, check=False, stdout=subprocess.DEVNULL, stdin=subprocess.DEVNULL, env=env)
 
@@ -165,7 +168,10 @@ if __name__ == "__main__":
         i = args.index("--ranks")
         ranks = int(args[i + 1])
         del args[i:i + 2]
+    resume = "--resume" in args
+    if resume:
+        args.remove("--resume")
     if args and args[0] == "--run":
-        run_all(args[1], args[2:], ranks)
+        run_all(args[1], args[2:], ranks, resume)
         args = args[1:]
     report(args[0])
