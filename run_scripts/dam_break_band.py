@@ -1,0 +1,200 @@
+"""Issue 16's dam-break figures in one table: both schemes at l0 = 12, 6, 3, 1.5 mm, the
+front against the grid solver's band, the successive differences, the far wall's
+pressure noise and the wall time (docs/results/dam_break_band.md).
+
+    python run_scripts/dam_break_band.py --run OUTDIR [NAME ...]   # the runs (1 rank, one at a time), then the table
+    python run_scripts/dam_break_band.py OUTDIR [--figure PNG]     # the table (and the error-against-wall-time picture)
+
+Runs (``cases/dam_break.yaml``, to t = 0.6 s, one pressure probe, diagnostics every step):
+
+- ``original_*``: the case as shipped (original MPS, adaptive Δt at Courant 0.15, its cap
+  1e-3 s · l0 / 12 mm), as run_scripts/dam_break_wall_pressure.py runs it;
+- ``lsmps_*``: the preset with the centroid surface test and β = 0.8 (``SURFACE``, the rule
+  of docs/results/lsmps_dam_break.md), at the fixed Δt = 1e-3 s · l0 / 12 mm (``time.cfl=null``).
+
+The reference (/work/shared/reference/README.md): interFoam at a/96 cells, its front at the
+water fractions 0.1, 0.5 and 0.9. The α = 0.1 front is converged to ≈ 0.005 in Z between
+grids; the α = 0.5 front trails it by a distance set by the cell size. "The band between
+them is the reference's own uncertainty": a front inside [Z(α=0.5), Z(α=0.1)] is as close as
+the reference can tell. ``band`` scores the distance outside that band,
+d = max(0, Z_0.5 − Z, Z − Z_0.1); ``band 0.9`` the same for the wider [Z(α=0.9), Z(α=0.1)].
+
+Columns: every RMS is over the reference's times with T = t·sqrt(2g/a) in [0.3, 3] (issue 16's
+window), the model's Z = x/a (``front_x``, the furthest fluid particle) interpolated there; a
+run that stopped before T = 3 is scored up to its end, and that is said in the table. The
+successive difference: RMS over the same window of Z(l0) − Z(2 l0), same scheme. The far wall
+(probe ``far_wall`` of dam_break_wall_pressure.py: the wall's first layer at y = 0.016 m):
+over t_i + 0.05 s … 0.6 s (t_i: the front first at Z >= 3.95) the mean and the noise, the
+standard deviation of p − p̄₅ (p̄₅ the 5 ms moving mean), and the median of |p − p̄₅|
+(the largest 5 % of the samples carry about half of the variance). Wall time: run.json's ``wall_s``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+from launch import ROOT, tree_env
+from dam_break_wall_pressure import moving_mean, probe
+
+REFERENCE = "/work/shared/reference/dam_break_interfoam_front.csv"
+A, G, END = 0.216, 9.81, 0.6
+WINDOW = (0.3, 3.0)
+SURFACE = ["scheme.preset=lsmps", "scheme.free_surface.centroid=0.2", "scheme.free_surface.beta=0.8"]
+SPACINGS = (0.012, 0.006, 0.003, 0.0015)
+RUNS = {}  # name: (scheme, l0, overrides)
+for l0 in SPACINGS:
+    dt = f"time.dt={1e-3 * l0 / 0.012:g}"
+    RUNS[f"original_{l0 * 1e3:g}"] = ("original", l0, [dt])
+    RUNS[f"lsmps_{l0 * 1e3:g}"] = ("lsmps", l0, [*SURFACE, dt, "time.cfl=null"])
+# coarse to fine, so a run cut short by the session's end is the finest
+ORDER = sorted(RUNS, key=lambda n: -RUNS[n][1])
+
+
+def run_all(outdir: str, names=()) -> None:
+    env = tree_env(ROOT)
+    for name in ORDER:
+        if names and name not in names:
+            continue
+        _, l0, extra = RUNS[name]
+        cmd = [sys.executable, "-m", "mps_petsc", "cases/dam_break.yaml", *extra, f"particles.spacing={l0}",
+               f"time.end={END}", "diagnostics.every=1", "output.every=0.05", probe(l0),
+               f"output.dir={os.path.join(outdir, name)}"]
+        print(" ".join(cmd[1:]), flush=True)
+        subprocess.run(cmd, cwd=ROOT, check=False, stdout=subprocess.DEVNULL, stdin=subprocess.DEVNULL, env=env)
+
+
+def reference():
+    d = np.genfromtxt(REFERENCE, delimiter=",", names=True)
+    keep = (d["T"] >= WINDOW[0]) & (d["T"] <= WINDOW[1])
+    return d["T"][keep], d["Z"][keep], d["Z_alpha01"][keep], d["Z_alpha09"][keep]
+
+
+def front(run):
+    d = run.diagnostics
+    t, x = np.asarray(d["time"], float), np.asarray(d["front_x"], float)
+    return t * math.sqrt(2 * G / A), x / A
+
+
+def scores(T, Z, ref):
+    """RMS against α = 0.1, 0.5, 0.9, and outside the two bands, over the window's
+    reference times the run covers; and the T the scoring reached."""
+    Tr, Z5, Z1, Z9 = ref
+    keep = Tr <= T[-1]
+    if not keep.any():
+        return {}, math.nan
+    z = np.interp(Tr[keep], T, Z)
+    rms = lambda e: float(np.sqrt(np.mean(e * e)))  # noqa: E731
+    out = {"a01": rms(z - Z1[keep]), "a05": rms(z - Z5[keep]), "a09": rms(z - Z9[keep]),
+           "band": rms(np.maximum(0.0, np.maximum(Z5[keep] - z, z - Z1[keep]))),
+           "band09": rms(np.maximum(0.0, np.maximum(Z9[keep] - z, z - Z1[keep])))}
+    return out, float(Tr[keep][-1])
+
+
+def wall_noise(run, T, Z):
+    d = run.diagnostics
+    t, p = np.asarray(d["time"], float), np.asarray(d["p_far_wall"], float)
+    hit = np.nonzero(Z >= 3.95)[0]
+    if not len(hit):
+        return math.nan, math.nan, math.nan, 0
+    ti = t[hit[0]]
+    ok = np.isfinite(p)
+    tt, pp = t[ok], p[ok]
+    w = (tt >= ti + 0.05) & (tt <= END)
+    if w.sum() < 2:
+        return math.nan, math.nan, math.nan, int(w.sum())
+    res = pp[w] - moving_mean(tt, pp, 0.005)[w]
+    return float(pp[w].mean()), float(res.std()), float(np.median(np.abs(res))), int(w.sum())
+
+
+def collect(outdir: str):
+    from mps_petsc.post.results import load
+
+    ref, rows = reference(), {}
+    for name in ORDER:
+        path = os.path.join(outdir, name)
+        if not os.path.exists(os.path.join(path, "diagnostics.csv")):
+            continue
+        run = load(path)
+        T, Z = front(run)
+        s, T_end = scores(T, Z, ref)
+        rows[name] = dict(run=run, T=T, Z=Z, scores=s, T_end=T_end, noise=wall_noise(run, T, Z))
+    return ref, rows
+
+
+def report(outdir: str, figure: str | None = None) -> None:
+    from mps_petsc.post.plot import front_error
+
+    ref, rows = collect(outdir)
+    print("| run | l0 (mm) | particles | reached (s) | status | steps | wall s | scored to T | "
+          "RMS vs α=0.1 | α=0.5 | α=0.9 | outside band [0.5, 0.1] | outside [0.9, 0.1] | "
+          "step to 2 l0 | Martin & Moyce raw / T−0.175 | far wall: mean, noise, median abs. deviation (Pa, samples) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for name in ORDER:
+        if name not in rows:
+            continue
+        r, (scheme, l0, _) = rows[name], RUNS[name]
+        summary, s = r["run"].summary, r["scores"]
+        status = summary.get("status", "?")
+        fail = summary.get("failure") or {}
+        if fail:
+            status += f" ({fail.get('quantity')})"
+        coarse = f"{scheme}_{2 * l0 * 1e3:g}"
+        step = "–"
+        if coarse in rows:
+            Tr = ref[0][ref[0] <= min(r["T"][-1], rows[coarse]["T"][-1])]
+            if len(Tr):
+                e = np.interp(Tr, r["T"], r["Z"]) - np.interp(Tr, rows[coarse]["T"], rows[coarse]["Z"])
+                step = f"{math.sqrt(float(np.mean(e * e))):.4f}"
+        t = r["T"] / math.sqrt(2 * G / A)
+        xf = r["Z"] * A
+        mm = f"{front_error(t, xf, A, [0.0, -G]):.3f} / {front_error(t, xf, A, [0.0, -G], shift=-0.175):.3f}"
+        pm, noise, med, n = r["noise"]
+        cells = [f"{s[k]:.4f}" if k in s else "–" for k in ("a01", "a05", "a09", "band", "band09")]
+        print(f"| {name} | {l0 * 1e3:g} | {summary.get('n_particles', '?')} | {t[-1]:.4g} | {status} | "
+              f"{summary.get('steps', '?')} | {summary.get('wall_s', math.nan):.0f} | {r['T_end']:.3g} | "
+              + " | ".join(cells) + f" | {step} | {mm} | {pm:.0f}, {noise:.0f}, {med:.0f} ({n}) |")
+    if figure:
+        plot(rows, figure)
+
+
+def plot(rows, figure: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for scheme, marker in (("original", "o"), ("lsmps", "s")):
+        names = [n for n in ORDER if RUNS[n][0] == scheme and n in rows and "a01" in rows[n]["scores"]]
+        w = [rows[n]["run"].summary.get("wall_s", math.nan) for n in names]
+        for key, style, label in (("a01", "-", "vs α = 0.1"), ("band", "--", "outside the band")):
+            e = [max(rows[n]["scores"][key], 1e-4) for n in names]
+            ax.loglog(w, e, style, marker=marker, label=f"{scheme}, {label}")
+        for n, wi, ei in zip(names, w, [rows[n]["scores"]["a01"] for n in names]):
+            ax.annotate(f"{RUNS[n][1] * 1e3:g} mm", (wi, ei), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    ax.axhline(0.01, color="0.5", lw=0.8, ls=":")
+    ax.set_xlabel("wall time (s, 1 rank)")
+    ax.set_ylabel("RMS of Z over T 0.3–3 (1e-4 = inside the band)")
+    ax.set_title("Dam break: front error against the interFoam reference")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(figure, dpi=120)
+    print(f"wrote {figure}")
+
+
+if __name__ == "__main__":
+    args = sys.argv[1:]
+    fig = None
+    if "--figure" in args:
+        i = args.index("--figure")
+        fig = args[i + 1]
+        del args[i:i + 2]
+    if args and args[0] == "--run":
+        run_all(args[1], args[2:])
+        args = args[1:]
+    report(args[0], fig)
