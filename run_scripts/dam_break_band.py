@@ -17,7 +17,8 @@ water fractions 0.1, 0.5 and 0.9. The α = 0.1 front is converged to ≈ 0.005 i
 grids; the α = 0.5 front trails it by a distance set by the cell size. "The band between
 them is the reference's own uncertainty": a front inside [Z(α=0.5), Z(α=0.1)] is as close as
 the reference can tell. ``band`` scores the distance outside that band,
-d = max(0, Z_0.5 − Z, Z − Z_0.1); ``band 0.9`` the same for the wider [Z(α=0.9), Z(α=0.1)].
+d = max(0, Z_0.5 − Z, Z − Z_0.1); ``band 0.9`` the same for the wider [Z(α=0.9), Z(α=0.1)]. The band is 0.006–0.011 wide in Z
+over the window. The mean of Z − Z(α=0.1) says whether a front runs ahead (+) or behind.
 
 Columns: every RMS is over the reference's times with T = t·sqrt(2g/a) in [0.3, 3] (issue 16's
 window), the model's Z = x/a (``front_x``, the furthest fluid particle) interpolated there; a
@@ -91,7 +92,8 @@ def scores(T, Z, ref):
     rms = lambda e: float(np.sqrt(np.mean(e * e)))  # noqa: E731
     out = {"a01": rms(z - Z1[keep]), "a05": rms(z - Z5[keep]), "a09": rms(z - Z9[keep]),
            "band": rms(np.maximum(0.0, np.maximum(Z5[keep] - z, z - Z1[keep]))),
-           "band09": rms(np.maximum(0.0, np.maximum(Z9[keep] - z, z - Z1[keep])))}
+           "band09": rms(np.maximum(0.0, np.maximum(Z9[keep] - z, z - Z1[keep]))),
+           "bias": float(np.mean(z - Z1[keep]))}
     return out, float(Tr[keep][-1])
 
 
@@ -133,7 +135,7 @@ def report(outdir: str, figure: str | None = None) -> None:
     print("| run | l0 (mm) | particles | reached (s) | status | steps | wall s | scored to T | "
           "RMS vs α=0.1 | α=0.5 | α=0.9 | outside band [0.5, 0.1] | outside [0.9, 0.1] | "
           "step to 2 l0 | Martin & Moyce raw / T−0.175 | far wall: mean, noise, median abs. deviation (Pa, samples) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name in ORDER:
         if name not in rows:
             continue
@@ -155,6 +157,7 @@ def report(outdir: str, figure: str | None = None) -> None:
         mm = f"{front_error(t, xf, A, [0.0, -G]):.3f} / {front_error(t, xf, A, [0.0, -G], shift=-0.175):.3f}"
         pm, noise, med, n = r["noise"]
         cells = [f"{s[k]:.4f}" if k in s else "–" for k in ("a01", "a05", "a09", "band", "band09")]
+        cells.append(f"{s['bias']:+.4f}" if "bias" in s else "–")
         print(f"| {name} | {l0 * 1e3:g} | {summary.get('n_particles', '?')} | {t[-1]:.4g} | {status} | "
               f"{summary.get('steps', '?')} | {summary.get('wall_s', math.nan):.0f} | {r['T_end']:.3g} | "
               + " | ".join(cells) + f" | {step} | {mm} | {pm:.0f}, {noise:.0f}, {med:.0f} ({n}) |")
