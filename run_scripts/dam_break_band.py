@@ -52,6 +52,12 @@ for l0 in SPACINGS:
     dt = f"time.dt={1e-3 * l0 / 0.012:g}"
     RUNS[f"original_{l0 * 1e3:g}"] = ("original", l0, [dt])
     RUNS[f"lsmps_{l0 * 1e3:g}"] = ("lsmps", l0, [*SURFACE, dt, "time.cfl=null"])
+# the finest spacing again from a jittered start (1e-6 l0, as docs/results/lsmps_dam_break.md's
+# seeds), to the reference's end only: how far round-off alone moves the finest front
+for seed in (1, 2):
+    RUNS[f"lsmps_1.5_seed{seed}"] = ("lsmps, jittered start", 0.0015, [*SURFACE, "time.dt=0.000125", "time.cfl=null",
+                                                               "particles.jitter=1e-6", f"particles.seed={seed}",
+                                                               "time.end=0.35"])
 # coarse to fine, so a run cut short by the session's end is the finest
 ORDER = sorted(RUNS, key=lambda n: -RUNS[n][1])
 
@@ -62,9 +68,9 @@ def run_all(outdir: str, names=()) -> None:
         if names and name not in names:
             continue
         _, l0, extra = RUNS[name]
-        cmd = [sys.executable, "-m", "mps_petsc", "cases/dam_break.yaml", *extra, f"particles.spacing={l0}",
+        cmd = [sys.executable, "-m", "mps_petsc", "cases/dam_break.yaml", f"particles.spacing={l0}",
                f"time.end={END}", "diagnostics.every=1", "output.every=0.05", probe(l0),
-               f"output.dir={os.path.join(outdir, name)}"]
+               f"output.dir={os.path.join(outdir, name)}", *extra]  # extra last: a run's own end wins
         print(" ".join(cmd[1:]), flush=True)
         subprocess.run(cmd, cwd=ROOT, check=False, stdout=subprocess.DEVNULL, stdin=subprocess.DEVNULL, env=env)
 
