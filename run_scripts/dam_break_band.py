@@ -27,7 +27,10 @@ successive difference: RMS over the same window of Z(l0) − Z(2 l0), same schem
 (probe ``far_wall`` of dam_break_wall_pressure.py: the wall's first layer at y = 0.016 m):
 over t_i + 0.05 s … 0.6 s (t_i: the front first at Z >= 3.95) the mean and the noise, the
 standard deviation of p − p̄₅ (p̄₅ the 5 ms moving mean), and the median of |p − p̄₅|
-(the largest 5 % of the samples carry about half of the variance). Wall time: run.json's ``wall_s``.
+(the largest 5 % of the samples carry about half of the variance). Wall time: run.json's
+``wall_s`` (to the run's end), and the time to t = 0.35 s (past the window's end, t = 0.314 s)
+from diagnostics.csv's ``wall_s``, or to the run's stop if earlier: the one the picture
+compares, since the runs end at different times.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ from dam_break_wall_pressure import moving_mean, probe
 REFERENCE = "/work/shared/reference/dam_break_interfoam_front.csv"
 A, G, END = 0.216, 9.81, 0.6
 WINDOW = (0.3, 3.0)
+SCORED_TO = 0.35  # s: the wall time compared is the time to here (past T = 3, t = 0.314 s), or to a run's stop
 SURFACE = ["scheme.preset=lsmps", "scheme.free_surface.centroid=0.2", "scheme.free_surface.beta=0.8"]
 SPACINGS = (0.012, 0.006, 0.003, 0.0015)
 RUNS = {}  # name: (scheme, l0, overrides)
@@ -130,7 +134,11 @@ def collect(outdir: str):
         run = load(path)
         T, Z = front(run)
         s, T_end = scores(T, Z, ref)
-        rows[name] = dict(run=run, T=T, Z=Z, scores=s, T_end=T_end, noise=wall_noise(run, T, Z))
+        d = run.diagnostics
+        t, w = np.asarray(d["time"], float), np.asarray(d["wall_s"], float)
+        upto = t <= SCORED_TO + 1e-9
+        wall = float(w[upto][-1]) if upto.any() else math.nan
+        rows[name] = dict(run=run, T=T, Z=Z, scores=s, T_end=T_end, noise=wall_noise(run, T, Z), wall=wall)
     return ref, rows
 
 
@@ -138,10 +146,10 @@ def report(outdir: str, figure: str | None = None) -> None:
     from mps_petsc.post.plot import front_error
 
     ref, rows = collect(outdir)
-    print("| run | l0 (mm) | particles | reached (s) | status | steps | wall s | scored to T | "
+    print("| run | l0 (mm) | particles | reached (s) | status | steps | wall s | wall s to 0.35 s | scored to T | "
           "RMS vs α=0.1 | α=0.5 | α=0.9 | outside band [0.5, 0.1] | outside [0.9, 0.1] | "
           "step to 2 l0 | Martin & Moyce raw / T−0.175 | far wall: mean, noise, median abs. deviation (Pa, samples) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name in ORDER:
         if name not in rows:
             continue
@@ -165,7 +173,7 @@ def report(outdir: str, figure: str | None = None) -> None:
         cells = [f"{s[k]:.4f}" if k in s else "–" for k in ("a01", "a05", "a09", "band", "band09")]
         cells.append(f"{s['bias']:+.4f}" if "bias" in s else "–")
         print(f"| {name} | {l0 * 1e3:g} | {summary.get('n_particles', '?')} | {t[-1]:.4g} | {status} | "
-              f"{summary.get('steps', '?')} | {summary.get('wall_s', math.nan):.0f} | {r['T_end']:.3g} | "
+              f"{summary.get('steps', '?')} | {summary.get('wall_s', math.nan):.0f} | {r['wall']:.0f} | {r['T_end']:.3g} | "
               + " | ".join(cells) + f" | {step} | {mm} | {pm:.0f}, {noise:.0f}, {med:.0f} ({n}) |")
     if figure:
         plot(rows, figure)
@@ -180,15 +188,15 @@ def plot(rows, figure: str) -> None:
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for scheme, marker in (("original", "o"), ("lsmps", "s")):
         names = [n for n in ORDER if RUNS[n][0] == scheme and n in rows and "a01" in rows[n]["scores"]]
-        w = [rows[n]["run"].summary.get("wall_s", math.nan) for n in names]
+        w = [rows[n]["wall"] for n in names]
         for key, style, label in (("a01", "-", "vs α = 0.1"), ("band", "--", "outside the band")):
-            e = [max(rows[n]["scores"][key], 1e-4) for n in names]
+            e = [rows[n]["scores"][key] for n in names]
             ax.loglog(w, e, style, marker=marker, label=f"{scheme}, {label}")
         for n, wi, ei in zip(names, w, [rows[n]["scores"]["a01"] for n in names]):
             ax.annotate(f"{RUNS[n][1] * 1e3:g} mm", (wi, ei), textcoords="offset points", xytext=(4, 4), fontsize=7)
     ax.axhline(0.01, color="0.5", lw=0.8, ls=":")
-    ax.set_xlabel("wall time (s, 1 rank)")
-    ax.set_ylabel("RMS of Z over T 0.3–3 (1e-4 = inside the band)")
+    ax.set_xlabel(f"wall time to t = {SCORED_TO:g} s (s, 1 rank)")
+    ax.set_ylabel("RMS of Z over T 0.3–3")
     ax.set_title("Dam break: front error against the interFoam reference")
     ax.legend(fontsize=7)
     fig.tight_layout()
