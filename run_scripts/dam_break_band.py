@@ -194,6 +194,10 @@ def plot(rows, figure: str) -> None:
             ax.loglog(w, e, style, marker=marker, label=f"{scheme}, {label}")
         for n, wi, ei in zip(names, w, [rows[n]["scores"]["a01"] for n in names]):
             ax.annotate(f"{RUNS[n][1] * 1e3:g} mm", (wi, ei), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    jittered = [n for n in ORDER if RUNS[n][0] == "lsmps, jittered start" and n in rows and "band" in rows[n]["scores"]]
+    if jittered:  # the round-off scatter of the finest spacing, beside the line
+        ax.loglog([rows[n]["wall"] for n in jittered], [rows[n]["scores"]["band"] for n in jittered], "x",
+                  color="C3", ms=8, label="lsmps, jittered start, outside the band")
     ax.axhline(0.01, color="0.5", lw=0.8, ls=":")
     ax.set_xlabel(f"wall time to t = {SCORED_TO:g} s (s, 1 rank)")
     ax.set_ylabel("RMS of Z over T 0.3–3")
