@@ -109,10 +109,10 @@ def scores(T, Z, ref):
 
 def wall_noise(run, T, Z):
     d = run.diagnostics
-    t, p = np.asarray(d["time"], float), np.asarray(d["p_far_wall"], float)
     hit = np.nonzero(Z >= 3.95)[0]
-    if not len(hit):
+    if not len(hit) or "p_far_wall" not in d:  # no impact, or a run made without the probe
         return math.nan, math.nan, math.nan, 0
+    t, p = np.asarray(d["time"], float), np.asarray(d["p_far_wall"], float)
     ti = t[hit[0]]
     ok = np.isfinite(p)
     tt, pp = t[ok], p[ok]
