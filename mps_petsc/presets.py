@@ -5,7 +5,7 @@ A preset is a list of case keys with values (dotted paths, as on the command lin
 r_e = 2.1 l0, CG + BoomerAMG); ``lsmps`` the least-squares scheme (mps_petsc.lsmps,
 Tamai & Koshizuka 2014; docs/lsmps.md): least-squares gradient, Laplacian (PPE, and
 the viscous term) and divergence over r < 3.1 l0, the Δt-independent divergence
-source (sources.DivergenceRelaxed), negative pressure allowed, no collision model,
+source (sources.DivergenceRelaxed), negative pressure allowed,
 the free-surface test on the pnd of r_e = 2.1 l0 (``free_surface.radius``, see
 model.Scheme), wall rows extrapolated from the fluid, dummies included
 (``dummy_pressure``, mps_petsc.lsmps_walls), with the fluid's normal velocity
@@ -121,13 +121,17 @@ def scheme_keys() -> dict:
 
 def free_surface_keys() -> dict:
     """Keys added to ``scheme.free_surface``: ``radius`` (in l0; null: r_e) of the pnd
-    the surface test n < β n0 reads (model.Scheme), and ``centroid`` (in l0; null: off),
-    the neighbourhood-centroid test beside it (timestep._free_surface)."""
+    the surface test n < β n0 reads (model.Scheme), ``centroid`` (in l0; null: off),
+    the neighbourhood-centroid test beside it (timestep._free_surface), and ``cone``,
+    which narrows that test to particles with empty space beyond them."""
     return {"radius": Leaf("float", None, lambda v: None if v > 1 else "must be > 1", nullable=True),
             # also surface (fluid only): the w-weighted centroid of the neighbours within that
             # radius lies more than this (in l0) from the particle (timestep._free_surface)
             "centroid": Leaf("float", None, lambda v: None if 0 < v < 1 else "must lie in (0, 1)",
-                             nullable=True)}
+                             nullable=True),
+            # the centroid test marks a particle only where no neighbour lies in the 90° cone
+            # pointing away from the centroid: empty space beyond it (timestep.cone_occupied)
+            "cone": Leaf("bool", False)}
 
 
 def _has(data: dict, path: str) -> bool:
