@@ -81,6 +81,7 @@ class StepState:
     lap: np.ndarray | None = None  # PPE Laplacian coefficients per pair at r*
     n_surface: np.ndarray | None = None  # pnd at scheme.free_surface.radius (r*), when one is set
     centroid: np.ndarray | None = None  # |neighbours' w-weighted centroid − r*_i| / l0 (free_surface.centroid)
+    cone_occupied: np.ndarray | None = None  # a neighbour in the 90° cone away from that centroid (free_surface.cone)
     wall_side: object = None  # lsmps_walls.FluidSide of the wall rows (scheme.wall_condition: neumann)
     grad_c: np.ndarray | None = None  # ∇C at r*, all pairs (shifting on)
     pins: ppe_blocks.Pins | None = None  # the PPE's blocks with no Dirichlet row, pinned
@@ -310,6 +311,8 @@ def _pnd_at_rstar(sim, st: StepState, pairs_s: Pairs, info: StepInfo) -> Pairs:
                 st.n_surface = pairs_s.sum_i(w_s)
             if sch.surface_centroid is not None:
                 st.centroid = neighbour_centroid(pairs_s, w_s, ref.l0)
+                if sch.surface_cone:
+                    st.cone_occupied = cone_occupied(pairs_s, w_s)
         return pairs_s.narrow(st.carries_p, st.carries_p)
 
 
@@ -339,7 +342,10 @@ def _free_surface(sim, st: StepState, ppe_pairs: Pairs) -> None:
             n_test, n0_test = st.take("n_surface"), _lattice_n0(sim, sch.surface_ratio)
         free_surface = (n_test < sch.beta * n0_test) | (st.fluid & (count < sch.min_neighbours * ref.count0))
         if sch.surface_centroid is not None:  # a one-sided neighbourhood whose pnd a compression made full
-            free_surface |= st.fluid & (st.take("centroid") > sch.surface_centroid)
+            one_sided = st.take("centroid") > sch.surface_centroid
+            if sch.surface_cone:  # ... and empty space on the side away from the neighbours
+                one_sided &= ~st.take("cone_occupied")
+            free_surface |= st.fluid & one_sided
         if sch.fluid_side_walls:  # walls take the fluid's rows (lsmps_walls), above the water too: no P = 0 kink
             free_surface &= st.fluid
         ps["free_surface"][:n_own] = free_surface & st.carries_p[:n_own]
@@ -376,6 +382,30 @@ def neighbour_centroid(pairs: Pairs, w: np.ndarray, l0: float) -> np.ndarray:
     c = pairs.sum_i(w[:, None] * pairs.dx)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(sw > 0, np.hypot(c[:, 0], c[:, 1]) / (l0 * np.where(sw > 0, sw, 1.0)), 0.0)
+
+
+def cone_occupied(pairs: Pairs, w: np.ndarray) -> np.ndarray:
+    """Whether any neighbour j (w_ij > 0, every kind) lies in the 90° cone from r_i
+    along n_i = −Σ_j w_ij r_ij⃗ / |Σ_j w_ij r_ij⃗|, the direction away from the neighbours'
+    centroid: r_ij⃗·n_i > |r_ij⃗| cos 45°. False where i has no neighbour or no offset.
+
+    The centroid test (:func:`neighbour_centroid`) reads a density gradient as a
+    surface: a cluster compressed against a wall corner has its centroid 0.2–0.4 l0 off
+    towards the denser side though fluid and wall surround it (the dam break at 3 mm
+    under the least-squares preset, at the far wall's impact: n/n0 = 1.5–2.5, P = 0,
+    then a pnd collapse; docs/results/dam_break_band.md). A free surface has empty space
+    on its far side, which this tests directly: a simplified form of the scan region of
+    Marrone et al., "Fast free-surface detection and level-set function definition in
+    SPH solvers", J. Comput. Phys. 229 (2010), a cone in place of their umbrella. On a
+    flat lattice surface the top row's cone (upwards) is empty, since its neighbours lie
+    at or below its level."""
+    c = pairs.sum_i(w[:, None] * pairs.dx)
+    norm = np.hypot(c[:, 0], c[:, 1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = -c / np.where(norm > 0, norm, 1.0)[:, None]
+    along = np.einsum("ij,ij->i", pairs.dx, n[pairs.i])
+    inside = (w > 0) & (along > pairs.r * np.sqrt(0.5))
+    return pairs.sum_i(inside.astype(np.float64)) > 0
 
 
 def _lattice_n0(sim, ratio: float) -> float:

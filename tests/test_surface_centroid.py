@@ -21,7 +21,7 @@ import numpy as np
 from mps_petsc import operators as ops
 from mps_petsc.geometry import square_lattice
 from mps_petsc.neighbours import PairList
-from mps_petsc.timestep import neighbour_centroid
+from mps_petsc.timestep import cone_occupied, neighbour_centroid
 
 L0 = 0.01
 RADIUS = 2.1 * L0
@@ -67,6 +67,41 @@ def test_compressed_surface_particle():
     pnd = ops.pnd(pairs)
     assert pnd[0] >= 0.97 * n0  # the pnd test misses it
     assert neighbour_centroid(pairs, pairs.w, L0)[0] > 0.4  # the centroid test does not
+
+
+def test_cone_keeps_the_surface_rows():
+    """With the cone test (free_surface.cone) the centroid rule still marks the flat
+    lattice's top row and nothing else, and the compressed surface particle above: both
+    have empty space beyond them (no neighbour at all above their level)."""
+    pos, _ = square_lattice(30, L0)
+    pairs = pairs_of(pos)
+    c = neighbour_centroid(pairs, pairs.w, L0)
+    occupied = cone_occupied(pairs, pairs.w)
+    top = pos[:, 1].max()
+    depth = np.rint((top - pos[:, 1]) / L0).astype(int)
+    inner = (pos[:, 0] > 2.5 * L0) & (pos[:, 0] < 26.5 * L0) & (pos[:, 1] > 2.5 * L0)
+    assert not occupied[inner & (depth == 0)].any()
+    assert np.array_equal((c > 0.2) & ~occupied, c > 0.2)  # every row the centroid marks keeps its mark
+    s = 0.85 * L0
+    below = np.array([(i * s, -j * s) for i in range(-4, 5) for j in range(0, 5) if (i, j) != (0, 0)])
+    one_sided = pairs_of(np.vstack([[0.0, 0.0], below]))
+    assert not cone_occupied(one_sided, one_sided.w)[0]
+
+
+def test_cone_clears_a_compressed_cluster():
+    """A particle inside a density gradient, fluid on every side: columns at 0.6 l0 on
+    its left (x ≤ 0), at l0 on its right, as the cluster packed against the far wall's
+    corner in the 3 mm dam break. Its centroid lies > 0.2 l0 towards the dense side, so
+    the centroid test alone marks it (P = 0); the cone away from the centroid holds the
+    sparse side's particles, so with the cone test it is not marked."""
+    dense = [(-i * 0.6 * L0, j * 0.6 * L0) for i in range(0, 7) for j in range(-6, 7)]
+    sparse = [(i * L0, j * L0) for i in range(1, 5) for j in range(-4, 5)]
+    pos = np.array(dense + sparse)
+    centre = int(np.nonzero((pos[:, 0] == 0) & (pos[:, 1] == 0))[0][0])
+    pos[[0, centre]] = pos[[centre, 0]]
+    pairs = pairs_of(pos)
+    assert neighbour_centroid(pairs, pairs.w, L0)[0] > 0.2
+    assert cone_occupied(pairs, pairs.w)[0]
 
 
 def run_json(args, tmp_path, name):
