@@ -57,7 +57,7 @@ class Scheme:
     symmetric_laplacian: bool = True  # False: the PPE is assembled and solved as non-symmetric
     surface_ratio: float | None = None  # free-surface pnd radius in l0 (None: r_e)
     surface_centroid: float | None = None  # also surface where the neighbours' centroid is this far (l0)
-    surface_cone: bool = False  # ... and only where the cone away from that centroid is empty (timestep.cone_occupied)
+    surface_cone: bool = False  # ... but not where compressed with fluid beyond (timestep.cone_occupied)
     shifting: dict | None = None  # scheme.shifting when enabled (module shifting), else None
     wall_condition: str = "ppe"  # ppe | neumann | extrapolated: the wall rows (module lsmps_walls)
     dummy_pressure: bool = False  # dummies carry the wall rows' pressure too (lsmps_walls; lsmps preset)

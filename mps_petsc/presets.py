@@ -129,8 +129,8 @@ def free_surface_keys() -> dict:
             # radius lies more than this (in l0) from the particle (timestep._free_surface)
             "centroid": Leaf("float", None, lambda v: None if 0 < v < 1 else "must lie in (0, 1)",
                              nullable=True),
-            # the centroid test marks a particle only where no neighbour lies in the 90° cone
-            # pointing away from the centroid: empty space beyond it (timestep.cone_occupied)
+            # the centroid test spares a compressed particle (pnd ≥ n0) with a neighbour in the
+            # 90° cone pointing away from the centroid: fluid beyond it (timestep.cone_occupied)
             "cone": Leaf("bool", False)}
 
 

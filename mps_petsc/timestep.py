@@ -343,8 +343,8 @@ def _free_surface(sim, st: StepState, ppe_pairs: Pairs) -> None:
         free_surface = (n_test < sch.beta * n0_test) | (st.fluid & (count < sch.min_neighbours * ref.count0))
         if sch.surface_centroid is not None:  # a one-sided neighbourhood whose pnd a compression made full
             one_sided = st.take("centroid") > sch.surface_centroid
-            if sch.surface_cone:  # ... and empty space on the side away from the neighbours
-                one_sided &= ~st.take("cone_occupied")
+            if sch.surface_cone:  # ... unless compressed (n ≥ n0) with neighbours beyond it too
+                one_sided &= ~(st.take("cone_occupied") & (n_test >= n0_test))
             free_surface |= st.fluid & one_sided
         if sch.fluid_side_walls:  # walls take the fluid's rows (lsmps_walls), above the water too: no P = 0 kink
             free_surface &= st.fluid
@@ -398,7 +398,11 @@ def cone_occupied(pairs: Pairs, w: np.ndarray) -> np.ndarray:
     Marrone et al., "Fast free-surface detection and level-set function definition in
     SPH solvers", J. Comput. Phys. 229 (2010), a cone in place of their umbrella. On a
     flat lattice surface the top row's cone (upwards) is empty, since its neighbours lie
-    at or below its level."""
+    at or below its level. The step (:func:`_free_surface`) lifts the centroid's mark
+    only where the cone is occupied and the pnd is at least n0: in a sparse splash a
+    particle with a neighbour or two beyond it is still better at P = 0 (at 6 mm, with
+    the cone alone, such a particle at n/n0 ≈ 0.75 took a one-sided row, 119 kPa, and
+    the run stopped on a velocity blow-up at the impact)."""
     c = pairs.sum_i(w[:, None] * pairs.dx)
     norm = np.hypot(c[:, 0], c[:, 1])
     with np.errstate(invalid="ignore", divide="ignore"):

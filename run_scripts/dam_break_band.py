@@ -2,15 +2,17 @@
 front against the grid solver's band, the successive differences, the far wall's
 pressure noise and the wall time (docs/results/dam_break_band.md).
 
-    python run_scripts/dam_break_band.py --run OUTDIR [NAME ...]   # the runs (1 rank, one at a time), then the table
-    python run_scripts/dam_break_band.py OUTDIR [--figure PNG]     # the table (and the error-against-wall-time picture)
+    python run_scripts/dam_break_band.py --run OUTDIR [NAME ...] [--ranks N]   # the runs (1 rank unless --ranks, one at a time), then the table
+    python run_scripts/dam_break_band.py OUTDIR [OUTDIR ...] [--figure PNG]   # the table (and the error-against-wall-time picture) of the runs in those folders
 
 Runs (``cases/dam_break.yaml``, to t = 0.6 s, one pressure probe, diagnostics every step):
 
 - ``original_*``: the case as shipped (original MPS, adaptive Δt at Courant 0.15, its cap
   1e-3 s · l0 / 12 mm), as run_scripts/dam_break_wall_pressure.py runs it;
 - ``lsmps_*``: the preset with the centroid surface test and β = 0.8 (``SURFACE``, the rule
-  of docs/results/lsmps_dam_break.md), at the fixed Δt = 1e-3 s · l0 / 12 mm (``time.cfl=null``).
+  of docs/results/lsmps_dam_break.md), at the fixed Δt = 1e-3 s · l0 / 12 mm (``time.cfl=null``);
+- ``cone_*``: the same with the cone test (``CONE``: ``scheme.free_surface.cone=true``), and
+  jittered starts of it (``_seedS``); 1.5 mm to t = 0.4 s.
 
 The reference (/work/shared/reference/README.md): interFoam at a/96 cells, its front at the
 water fractions 0.1, 0.5 and 0.9. The α = 0.1 front is converged to ≈ 0.005 in Z between
@@ -42,7 +44,7 @@ import sys
 
 import numpy as np
 
-from launch import ROOT, tree_env
+from launch import ROOT, mpirun, tree_env
 from dam_break_wall_pressure import moving_mean, probe
 
 REFERENCE = "/work/shared/reference/dam_break_interfoam_front.csv"
@@ -62,20 +64,31 @@ for seed in (1, 2):
     RUNS[f"lsmps_1.5_seed{seed}"] = ("lsmps, jittered start", 0.0015, [*SURFACE, "time.dt=0.000125", "time.cfl=null",
                                                                "particles.jitter=1e-6", f"particles.seed={seed}",
                                                                "time.end=0.35"])
+# the surface rule with the cone test (scheme.free_surface.cone, timestep.cone_occupied): the
+# centroid test no longer marks the compressed cluster at the far wall's corner P = 0
+CONE = [*SURFACE, "scheme.free_surface.cone=true"]
+# (1.5 mm to 0.4 s only, past the impact: to 0.6 s takes about an hour on 2 ranks)
+for l0 in SPACINGS:
+    end = ["time.end=0.4"] if l0 < 0.002 else []
+    RUNS[f"cone_{l0 * 1e3:g}"] = ("lsmps, cone test", l0, [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", "time.cfl=null", *end])
+    for seed in (1, 2, 3, 4) if l0 == 0.006 else (1, 2) if l0 < 0.004 else ():
+        RUNS[f"cone_{l0 * 1e3:g}_seed{seed}"] = ("lsmps, cone test, jittered start", l0,
+                                                  [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", "time.cfl=null", *end,
+                                                   "particles.jitter=1e-6", f"particles.seed={seed}"])
 # coarse to fine, so a run cut short by the session's end is the finest
 ORDER = sorted(RUNS, key=lambda n: -RUNS[n][1])
 
 
-def run_all(outdir: str, names=()) -> None:
+def run_all(outdir: str, names=(), ranks: int = 1) -> None:
     env = tree_env(ROOT)
     for name in ORDER:
         if names and name not in names:
             continue
         _, l0, extra = RUNS[name]
-        cmd = [sys.executable, "-m", "mps_petsc", "cases/dam_break.yaml", f"particles.spacing={l0}",
+        cmd = [*(mpirun(ranks) if ranks > 1 else []), sys.executable, "-m", "mps_petsc", "cases/dam_break.yaml", f"particles.spacing={l0}",
                f"time.end={END}", "diagnostics.every=1", "output.every=0.05", probe(l0),
                f"output.dir={os.path.join(outdir, name)}", *extra]  # extra last: a run's own end wins
-        print(" ".join(cmd[1:]), flush=True)
+        print(" ".join(cmd), flush=True)
         subprocess.run(cmd, cwd=ROOT, check=False, stdout=subprocess.DEVNULL, stdin=subprocess.DEVNULL, env=env)
 
 
@@ -123,14 +136,16 @@ def wall_noise(run, T, Z):
     return float(pp[w].mean()), float(res.std()), float(np.median(np.abs(res))), int(w.sum())
 
 
-def collect(outdir: str):
+def collect(outdirs):
+    """The runs of ORDER found in ``outdirs`` (a name in an earlier folder wins)."""
     from mps_petsc.post.results import load
 
     ref, rows = reference(), {}
     for name in ORDER:
-        path = os.path.join(outdir, name)
-        if not os.path.exists(os.path.join(path, "diagnostics.csv")):
+        found = [os.path.join(d, name) for d in outdirs if os.path.exists(os.path.join(d, name, "diagnostics.csv"))]
+        if not found:
             continue
+        path = found[0]
         run = load(path)
         T, Z = front(run)
         s, T_end = scores(T, Z, ref)
@@ -142,10 +157,10 @@ def collect(outdir: str):
     return ref, rows
 
 
-def report(outdir: str, figure: str | None = None) -> None:
+def report(outdirs, figure: str | None = None) -> None:
     from mps_petsc.post.plot import front_error
 
-    ref, rows = collect(outdir)
+    ref, rows = collect(outdirs)
     print("| run | l0 (mm) | particles | reached (s) | status | steps | wall s | wall s to 0.35 s | scored to T | "
           "RMS vs α=0.1 | α=0.5 | α=0.9 | outside band [0.5, 0.1] | outside [0.9, 0.1] | "
           "step to 2 l0 | Martin & Moyce raw / T−0.175 | far wall: mean, noise, median abs. deviation (Pa, samples) |")
@@ -159,9 +174,9 @@ def report(outdir: str, figure: str | None = None) -> None:
         fail = summary.get("failure") or {}
         if fail:
             status += f" ({fail.get('quantity')})"
-        coarse = f"{scheme}_{2 * l0 * 1e3:g}"
+        coarse = f"{name.split('_')[0]}_{2 * l0 * 1e3:g}"  # the unjittered run at 2 l0, same rule
         step = "–"
-        if coarse in rows:
+        if coarse in rows and "seed" not in name:
             Tr = ref[0][ref[0] <= min(r["T"][-1], rows[coarse]["T"][-1])]
             if len(Tr):
                 e = np.interp(Tr, r["T"], r["Z"]) - np.interp(Tr, rows[coarse]["T"], rows[coarse]["Z"])
@@ -186,7 +201,7 @@ def plot(rows, figure: str) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
-    for scheme, marker in (("original", "o"), ("lsmps", "s")):
+    for scheme, marker in (("original", "o"), ("lsmps", "s"), ("lsmps, cone test", "^")):
         names = [n for n in ORDER if RUNS[n][0] == scheme and n in rows and "a01" in rows[n]["scores"]]
         w = [rows[n]["wall"] for n in names]
         for key, style, label in (("a01", "-", "vs α = 0.1"), ("band", "--", "outside the band")):
@@ -194,10 +209,11 @@ def plot(rows, figure: str) -> None:
             ax.loglog(w, e, style, marker=marker, label=f"{scheme}, {label}")
         for n, wi, ei in zip(names, w, [rows[n]["scores"]["a01"] for n in names]):
             ax.annotate(f"{RUNS[n][1] * 1e3:g} mm", (wi, ei), textcoords="offset points", xytext=(4, 4), fontsize=7)
-    jittered = [n for n in ORDER if RUNS[n][0] == "lsmps, jittered start" and n in rows and "band" in rows[n]["scores"]]
-    if jittered:  # the round-off scatter of the finest spacing, beside the line
-        ax.loglog([rows[n]["wall"] for n in jittered], [rows[n]["scores"]["band"] for n in jittered], "x",
-                  color="C3", ms=8, label="lsmps, jittered start, outside the band")
+    for scheme, color in (("lsmps, jittered start", "C3"), ("lsmps, cone test, jittered start", "C5")):
+        jittered = [n for n in ORDER if RUNS[n][0] == scheme and n in rows and "band" in rows[n]["scores"]]
+        if jittered:  # the round-off scatter, beside the lines
+            ax.loglog([rows[n]["wall"] for n in jittered], [rows[n]["scores"]["band"] for n in jittered], "x",
+                      color=color, ms=8, label=f"{scheme}, outside the band")
     ax.axhline(0.01, color="0.5", lw=0.8, ls=":")
     ax.set_xlabel(f"wall time to t = {SCORED_TO:g} s (s, 1 rank)")
     ax.set_ylabel("RMS of Z over T 0.3–3")
@@ -215,7 +231,12 @@ if __name__ == "__main__":
         i = args.index("--figure")
         fig = args[i + 1]
         del args[i:i + 2]
+    ranks = 1
+    if "--ranks" in args:
+        i = args.index("--ranks")
+        ranks = int(args[i + 1])
+        del args[i:i + 2]
     if args and args[0] == "--run":
-        run_all(args[1], args[2:])
-        args = args[1:]
-    report(args[0], fig)
+        run_all(args[1], args[2:], ranks)
+        args = [args[1]]
+    report(args, fig)

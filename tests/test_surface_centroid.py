@@ -102,6 +102,8 @@ def test_cone_clears_a_compressed_cluster():
     pairs = pairs_of(pos)
     assert neighbour_centroid(pairs, pairs.w, L0)[0] > 0.2
     assert cone_occupied(pairs, pairs.w)[0]
+    n0 = ops.Reference.from_lattice(L0, 2.1, "square").n0
+    assert ops.pnd(pairs)[0] >= n0  # compressed: the step lifts its mark (timestep._free_surface)
 
 
 def run_json(args, tmp_path, name):
@@ -130,6 +132,9 @@ def test_through_a_run(tmp_path):
             return g["position"][:][np.argsort(g["id"][:])]
 
     assert np.array_equal(last(plain), last(null))
+    # with the cone test as well (the key reaches the step; its effect: the unit tests above)
+    cone = run_json([*base, "scheme.free_surface.centroid=0.2", "scheme.free_surface.cone=true"], tmp_path, "cone")
+    assert json.load(open(cone / "run.json"))["status"] == "finished"
     # the original scheme has no surface radius of its own: the test reads the pairs' r_e weights
     original = run_json(["cases/dam_break.yaml", "time.end=0.05", "output.every=0.05",
                          "scheme.free_surface.centroid=0.2"], tmp_path, "original")
