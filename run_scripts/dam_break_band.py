@@ -75,6 +75,16 @@ for l0 in SPACINGS:
         RUNS[f"cone_{l0 * 1e3:g}_seed{seed}"] = ("lsmps, cone test, jittered start", l0,
                                                   [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", "time.cfl=null", *end,
                                                    "particles.jitter=1e-6", f"particles.seed={seed}"])
+# ... and with the case's own Δt rule (Courant 0.15, Δt at most 1e-3 s · l0 / 12 mm), as the
+# original runs: at the fixed Δt the jet up the far wall runs at Courant ≈ 0.5 (5.8 m/s), where
+# the cone runs' 1.5 mm start stopped
+for l0 in (0.003, 0.0015):
+    end = ["time.end=0.4"] if l0 < 0.002 else []
+    RUNS[f"conecfl_{l0 * 1e3:g}"] = ("lsmps, cone test, Courant 0.15", l0, [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *end])
+    for seed in (1, 2):
+        RUNS[f"conecfl_{l0 * 1e3:g}_seed{seed}"] = ("lsmps, cone test, Courant 0.15, jittered start", l0,
+                                                     [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *end,
+                                                      "particles.jitter=1e-6", f"particles.seed={seed}"])
 # coarse to fine, so a run cut short by the session's end is the finest
 ORDER = sorted(RUNS, key=lambda n: -RUNS[n][1])
 
