@@ -310,9 +310,10 @@ def _pnd_at_rstar(sim, st: StepState, pairs_s: Pairs, info: StepInfo) -> Pairs:
             if sch.surface_ratio is not None:  # the surface test's own pnd, all pairs as n*
                 st.n_surface = pairs_s.sum_i(w_s)
             if sch.surface_centroid is not None:
-                st.centroid = neighbour_centroid(pairs_s, w_s, ref.l0)
+                offset = weighted_offset(pairs_s, w_s)  # Σ_j w_ij r_ij⃗, read by both tests
+                st.centroid = neighbour_centroid(pairs_s, w_s, ref.l0, offset)
                 if sch.surface_cone:
-                    st.cone_occupied = cone_occupied(pairs_s, w_s)
+                    st.cone_occupied = cone_occupied(pairs_s, w_s, offset)
         return pairs_s.narrow(st.carries_p, st.carries_p)
 
 
@@ -366,7 +367,12 @@ def _wall_side(sim, st: StepState, ppe_pairs: Pairs) -> None:
                                                            sim.scheme.wall_divergence, sim.physics.gravity, sim.dt)
 
 
-def neighbour_centroid(pairs: Pairs, w: np.ndarray, l0: float) -> np.ndarray:
+def weighted_offset(pairs: Pairs, w: np.ndarray) -> np.ndarray:
+    """Σ_j w_ij r_ij⃗ for every owned i (``w`` one weight per pair)."""
+    return pairs.sum_i(w[:, None] * pairs.dx)
+
+
+def neighbour_centroid(pairs: Pairs, w: np.ndarray, l0: float, offset: np.ndarray | None = None) -> np.ndarray:
     """|Σ_j w_ij (r_j − r_i)| / (l0 Σ_j w_ij) over all ``pairs`` (every kind, as n*),
     ``w`` one weight per pair (the surface test's radius): how far the weighted
     centroid of i's neighbours lies from i, in l0 (0 where i has none).
@@ -379,12 +385,12 @@ def neighbour_centroid(pairs: Pairs, w: np.ndarray, l0: float) -> np.ndarray:
     top row of a flat surface gives 0.491, the row below 0.015, an interior particle and
     one beside a wall with its dummies 0."""
     sw = pairs.sum_i(w)
-    c = pairs.sum_i(w[:, None] * pairs.dx)
+    c = weighted_offset(pairs, w) if offset is None else offset
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(sw > 0, np.hypot(c[:, 0], c[:, 1]) / (l0 * np.where(sw > 0, sw, 1.0)), 0.0)
 
 
-def cone_occupied(pairs: Pairs, w: np.ndarray) -> np.ndarray:
+def cone_occupied(pairs: Pairs, w: np.ndarray, offset: np.ndarray | None = None) -> np.ndarray:
     """Whether any neighbour j (w_ij > 0, every kind) lies in the 90° cone from r_i
     along n_i = −Σ_j w_ij r_ij⃗ / |Σ_j w_ij r_ij⃗|, the direction away from the neighbours'
     centroid: r_ij⃗·n_i > |r_ij⃗| cos 45°. False where i has no neighbour or no offset.
@@ -403,10 +409,9 @@ def cone_occupied(pairs: Pairs, w: np.ndarray) -> np.ndarray:
     particle with a neighbour or two beyond it is still better at P = 0 (at 6 mm, with
     the cone alone, such a particle at n/n0 ≈ 0.75 took a one-sided row, 119 kPa, and
     the run stopped on a velocity blow-up at the impact)."""
-    c = pairs.sum_i(w[:, None] * pairs.dx)
+    c = weighted_offset(pairs, w) if offset is None else offset  # ``offset``: the step's, not summed again
     norm = np.hypot(c[:, 0], c[:, 1])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        n = -c / np.where(norm > 0, norm, 1.0)[:, None]
+    n = -c / np.where(norm > 0, norm, 1.0)[:, None]
     along = np.einsum("ij,ij->i", pairs.dx, n[pairs.i])
     inside = (w > 0) & (along > pairs.r * np.sqrt(0.5))
     return pairs.sum_i(inside.astype(np.float64)) > 0

@@ -12,7 +12,8 @@ Runs (``cases/dam_break.yaml``, to t = 0.6 s, one pressure probe, diagnostics ev
 - ``lsmps_*``: the preset with the centroid surface test and β = 0.8 (``SURFACE``, the rule
   of docs/results/lsmps_dam_break.md), at the fixed Δt = 1e-3 s · l0 / 12 mm (``time.cfl=null``);
 - ``cone_*``: the same with the cone test (``CONE``: ``scheme.free_surface.cone=true``), and
-  jittered starts of it (``_seedS``); 1.5 mm to t = 0.4 s.
+  jittered starts of it (``_seedS``); ``conecfl_*`` the same at the case's Courant 0.15;
+  1.5 mm to t = 0.4 s.
 
 The reference (/work/shared/reference/README.md): interFoam at a/96 cells, its front at the
 water fractions 0.1, 0.5 and 0.9. The α = 0.1 front is converged to ≈ 0.005 in Z between
@@ -67,24 +68,19 @@ for seed in (1, 2):
 # the surface rule with the cone test (scheme.free_surface.cone, timestep.cone_occupied): the
 # centroid test no longer marks the compressed cluster at the far wall's corner P = 0
 CONE = [*SURFACE, "scheme.free_surface.cone=true"]
-# (1.5 mm to 0.4 s only, past the impact: to 0.6 s takes about an hour on 2 ranks)
-for l0 in SPACINGS:
-    end = ["time.end=0.4"] if l0 < 0.002 else []
-    RUNS[f"cone_{l0 * 1e3:g}"] = ("lsmps, cone test", l0, [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", "time.cfl=null", *end])
-    for seed in (1, 2, 3, 4) if l0 == 0.006 else (1, 2) if l0 < 0.004 else ():
-        RUNS[f"cone_{l0 * 1e3:g}_seed{seed}"] = ("lsmps, cone test, jittered start", l0,
-                                                  [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", "time.cfl=null", *end,
-                                                   "particles.jitter=1e-6", f"particles.seed={seed}"])
-# ... and with the case's own Δt rule (Courant 0.15, Δt at most 1e-3 s · l0 / 12 mm), as the
+# (1.5 mm to 0.4 s only, past the impact: to 0.6 s takes about an hour on 2 ranks). ``conecfl_*``:
+# the same with the case's own Δt rule (Courant 0.15, Δt at most 1e-3 s · l0 / 12 mm), as the
 # original runs: at the fixed Δt the jet up the far wall runs at Courant ≈ 0.5 (5.8 m/s), where
 # the cone runs' 1.5 mm start stopped
-for l0 in (0.003, 0.0015):
-    end = ["time.end=0.4"] if l0 < 0.002 else []
-    RUNS[f"conecfl_{l0 * 1e3:g}"] = ("lsmps, cone test, Courant 0.15", l0, [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *end])
-    for seed in (1, 2):
-        RUNS[f"conecfl_{l0 * 1e3:g}_seed{seed}"] = ("lsmps, cone test, Courant 0.15, jittered start", l0,
-                                                     [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *end,
-                                                      "particles.jitter=1e-6", f"particles.seed={seed}"])
+for prefix, label, rule, spacings, seeds in (
+        ("cone", "lsmps, cone test", ["time.cfl=null"], SPACINGS, {0.006: (1, 2, 3, 4), 0.003: (1, 2), 0.0015: (1, 2)}),
+        ("conecfl", "lsmps, cone test, Courant 0.15", [], (0.003, 0.0015), {0.003: (1, 2), 0.0015: (1, 2)})):
+    for l0 in spacings:
+        common = [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *rule, *(["time.end=0.4"] if l0 < 0.002 else [])]
+        RUNS[f"{prefix}_{l0 * 1e3:g}"] = (label, l0, common)
+        for seed in seeds.get(l0, ()):
+            RUNS[f"{prefix}_{l0 * 1e3:g}_seed{seed}"] = (f"{label}, jittered start", l0,
+                                                         [*common, "particles.jitter=1e-6", f"particles.seed={seed}"])
 # coarse to fine, so a run cut short by the session's end is the finest
 ORDER = sorted(RUNS, key=lambda n: -RUNS[n][1])
 
