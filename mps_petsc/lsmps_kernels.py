@@ -87,25 +87,32 @@ def _norm1(m, n):
     return best
 
 
-@njit(cache=True)
-def _weight_basis(dx0, dx1, r, radius, rs, p):
-    """w = (1 − r/radius)² and p = (s_x, s_y, s_x², s_x s_y, s_y²) of one pair, s = dx/rs."""
+@njit(cache=True, inline="always")
+def _weight_basis(dx0, dx1, r, radius, rs):
+    """w = (1 − r/radius)² and p = (s_x, s_y, s_x², s_x s_y, s_y²) of one pair, s = dx/rs,
+    as scalars (kept in registers: a length-5 scratch array written and read back per
+    pair cost a third of every pass, measured)."""
     q = 1.0 - r / radius
-    w = q * q
     sx, sy = dx0 / rs, dx1 / rs
-    p[0], p[1], p[2], p[3], p[4] = sx, sy, sx * sx, sx * sy, sy * sy
-    return w
+    return q * q, sx, sy, sx * sx, sx * sy, sy * sy
 
 
-@njit(cache=True)
-def _pair_coef(inv, order, scale, w, p, u):
+@njit(cache=True, inline="always")
+def _pair_coef(inv, order, scale, w, p0, p1, p2, p3, p4, u):
     """c_u = σ_u w (M⁻¹ p)_u of one pair (``inv`` the particle's M⁻¹, ``order`` 5 or 2;
-    0 for u ≥ order): the operations of the stored rows, in their order."""
+    0 for u ≥ order): the sum v = Σ_k inv[u, k] p_k from +0 in k order, then (σ_u w) v,
+    the operations of the stored rows in their order (unrolled for the two orders)."""
     if u >= order:
         return 0.0
-    v = 0.0
-    for k in range(order):
-        v += inv[u, k] * p[k]
+    if order == 5:
+        v = 0.0 + inv[u, 0] * p0
+        v = v + inv[u, 1] * p1
+        v = v + inv[u, 2] * p2
+        v = v + inv[u, 3] * p3
+        v = v + inv[u, 4] * p4
+    else:
+        v = 0.0 + inv[u, 0] * p0
+        v = v + inv[u, 1] * p1
     return scale[u] * w * v
 
 
@@ -162,23 +169,29 @@ def lsmps_moments(indptr, dx, r, radius, rs, rcond_min, min_count):
     first = np.zeros((n, 3))
     mom = np.zeros((5, 5))
     inv = np.zeros((5, 5))
-    p = np.zeros(5)
     t, c = 0.0, 1.0  # geometry_print, in the same pass
     for a in range(n):
-        mom[:, :] = 0.0
+        # the 15 distinct moments as scalars, each summed from +0 in pair order
+        m00 = m01 = m02 = m03 = m04 = m11 = m12 = m13 = m14 = 0.0
+        m22 = m23 = m24 = m33 = m34 = m44 = 0.0
         nb = 0
         for s in range(indptr[a], indptr[a + 1]):
             t += c * (r[s] + 3.0 * dx[s, 0] + 7.0 * dx[s, 1])
             c = c + 1.0 if c < 61.0 else 1.0
             if r[s] < radius:
                 nb += 1
-                w = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs, p)
-                for u in range(5):
-                    for v in range(u, 5):
-                        mom[u, v] += w * p[u] * p[v]
+                w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs)
+                a0, a1, a2, a3, a4 = w * p0, w * p1, w * p2, w * p3, w * p4  # (w p_u) p_v, as before
+                m00 += a0 * p0; m01 += a0 * p1; m02 += a0 * p2; m03 += a0 * p3; m04 += a0 * p4
+                m11 += a1 * p1; m12 += a1 * p2; m13 += a1 * p3; m14 += a1 * p4
+                m22 += a2 * p2; m23 += a2 * p3; m24 += a2 * p4
+                m33 += a3 * p3; m34 += a3 * p4
+                m44 += a4 * p4
+        upper = ((m00, m01, m02, m03, m04), (m01, m11, m12, m13, m14), (m02, m12, m22, m23, m24),
+                 (m03, m13, m23, m33, m34), (m04, m14, m24, m34, m44))
         for u in range(5):
-            for v in range(u):
-                mom[u, v] = mom[v, u]
+            for v in range(5):
+                mom[u, v] = upper[u][v]
         count[a] = nb
         mxx, mxy, myy = mom[0, 0], mom[0, 1], mom[1, 1]
         det = mxx * myy - mxy * mxy
@@ -209,16 +222,15 @@ def lsmps_rows(indptr, dx, r, radius, rs, invs, order, cols):
     n = indptr.shape[0] - 1
     coef = np.zeros((dx.shape[0], cols.shape[0]))
     scale = _scale(rs)
-    p = np.zeros(5)
     for a in range(n):
         if order[a] == 0:
             continue
         inv, o = invs[a], order[a]  # one view per particle, not per pair
         for s in range(indptr[a], indptr[a + 1]):
             if r[s] < radius:
-                w = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs, p)
+                w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs)
                 for c in range(cols.shape[0]):
-                    coef[s, c] = _pair_coef(inv, o, scale, w, p, cols[c])
+                    coef[s, c] = _pair_coef(inv, o, scale, w, p0, p1, p2, p3, p4, cols[c])
     return coef
 
 
@@ -230,7 +242,6 @@ def lsmps_laplacian(indptr, dx, r, radius, rs, invs, order, fallback, fallback_w
     n = indptr.shape[0] - 1
     lap = np.zeros(dx.shape[0])
     scale = _scale(rs)
-    p = np.zeros(5)
     given, scaled = fallback.shape[0] > 0, fallback_w.shape[0] > 0
     for a in range(n):
         if order[a] != 5:
@@ -244,8 +255,9 @@ def lsmps_laplacian(indptr, dx, r, radius, rs, invs, order, fallback, fallback_w
         inv = invs[a]
         for s in range(indptr[a], indptr[a + 1]):
             if r[s] < radius:
-                w = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs, p)
-                lap[s] = _pair_coef(inv, 5, scale, w, p, 2) + _pair_coef(inv, 5, scale, w, p, 4)
+                w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs)
+                lap[s] = (_pair_coef(inv, 5, scale, w, p0, p1, p2, p3, p4, 2)
+                          + _pair_coef(inv, 5, scale, w, p0, p1, p2, p3, p4, 4))
     return lap
 
 
@@ -260,7 +272,6 @@ def lsmps_apply(indptr, j, dx, r, radius, rs, invs, order, cols, phi, select):
     out = np.zeros((n, nf, nc))
     every = select.shape[0] == 0
     scale = _scale(rs)
-    p = np.zeros(5)
     cs = np.zeros(nc)
     for a in range(n):
         if order[a] == 0:
@@ -268,9 +279,9 @@ def lsmps_apply(indptr, j, dx, r, radius, rs, invs, order, cols, phi, select):
         inv, o = invs[a], order[a]
         for s in range(indptr[a], indptr[a + 1]):
             if r[s] < radius and (every or select[s]):
-                w = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs, p)
+                w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs)
                 for c in range(nc):
-                    cs[c] = _pair_coef(inv, o, scale, w, p, cols[c])
+                    cs[c] = _pair_coef(inv, o, scale, w, p0, p1, p2, p3, p4, cols[c])
                 for f in range(nf):
                     d = phi[j[s], f] - phi[a, f]
                     for c in range(nc):

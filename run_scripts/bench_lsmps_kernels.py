@@ -1,0 +1,72 @@
+"""Benchmark (not a test): the least-squares fit's compiled passes on their own.
+
+A square lattice of 316 × 316 particles (99 856, l0 = 1 mm) jittered by ±0.1 l0
+(seed 1), its pairs within r_ls = 3.1 l0 (2.9e6), and the best of five calls of each
+pass of mps_petsc.lsmps: the fit (moments, Cholesky inverse, rcond), the gradient
+of one field, the gradients of two (shifting), the divergence, the Laplacian rows,
+all five derivatives. 1 process; compare checkouts side by side on the same machine
+(run it from each tree in turn). ``--save FILE.npz`` keeps the results, so that two
+checkouts can be compared bit for bit (``--compare A.npz B.npz``).
+
+    python run_scripts/bench_lsmps_kernels.py [--save FILE.npz]
+    python run_scripts/bench_lsmps_kernels.py --compare A.npz B.npz
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.getcwd())  # the checkout it is run from (a worktree too)
+
+from mps_petsc import lsmps  # noqa: E402
+from mps_petsc.neighbours import PairList  # noqa: E402
+
+L0, SIDE, JITTER, SEED, REPEATS = 0.001, 316, 0.1, 1, 5
+
+
+def best_ms(call):
+    times, out = [], None
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        out = call()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * min(times), out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--save")
+    ap.add_argument("--compare", nargs=2)
+    args = ap.parse_args()
+    if args.compare:
+        a, b = (np.load(f) for f in args.compare)
+        for k in a.files:
+            print(f"{k:12s} {'bitwise equal' if np.array_equal(a[k], b[k]) else 'DIFFERENT'}")
+        return
+    g = np.stack(np.meshgrid(np.arange(SIDE), np.arange(SIDE)), -1).reshape(-1, 2) * L0
+    g = g + np.random.default_rng(SEED).uniform(-JITTER, JITTER, g.shape) * L0
+    re = lsmps.RADIUS_RATIO * L0
+    pairs = PairList(g, len(g), 1.05 * re).at(g, re)
+    phi = np.ascontiguousarray(np.sin(50 * g[:, 0]) * np.cos(30 * g[:, 1]))
+    u = np.ascontiguousarray(np.stack([phi, 2 * phi], axis=1))
+    lsmps.LeastSquares(pairs, L0, fallback_laplacian=1.0).gradient(phi)  # compile / load the kernels
+    print(f"{len(g)} particles, {len(pairs.i)} pairs, best of {REPEATS} (ms):")
+    results = {}
+    ms, fit = best_ms(lambda: lsmps.LeastSquares(pairs, L0, fallback_laplacian=1.0))
+    results["inverse"] = fit.inverse
+    print(f"  fit (moments + inverse)  {ms:7.1f}")
+    for name, call in (("gradient", lambda: fit.gradient(phi)), ("gradients_2", lambda: fit.gradients(u)),
+                       ("divergence", lambda: fit.divergence(u)), ("laplacian", lambda: fit.laplacian),
+                       ("derivatives", lambda: fit.derivatives(phi))):
+        ms, results[name] = best_ms(call)
+        print(f"  {name:24s} {ms:7.1f}")
+    if args.save:
+        np.savez(args.save, **results)
+
+
+if __name__ == "__main__":
+    main()
