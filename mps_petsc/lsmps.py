@@ -288,7 +288,7 @@ def first_order_rows(pairs: Pairs, l0: float, radius: float | None = None) -> np
     return np.stack([w * (a * sx + b * sy), w * (b * sx + c * sy)], axis=1) / l0
 
 
-def positive_rows(pairs: Pairs, lap: np.ndarray, ref, eta: float) -> np.ndarray:
+def positive_rows(pairs: Pairs, lap: np.ndarray, ref, eta: float, kappa: float = 0.0) -> np.ndarray:
     """The PPE Laplacian rows ``lap`` with every row whose sum is small replaced by the
     original MPS row (the fit's own fallback, 2d/(λ n0) w_ij, eqs. 2.22–2.23):
 
@@ -309,9 +309,24 @@ def positive_rows(pairs: Pairs, lap: np.ndarray, ref, eta: float) -> np.ndarray:
     changes no row of a lattice; the MPS row has a positive diagonal by construction
     (positive w), the same fallback the fit takes where M_i is ill-conditioned. Only the
     diagonal's sign and size are bounded here (no source is cited for η: it is this
-    module's choice, from the measured ratios above)."""
+    module's choice, from the measured ratios above).
+
+    ``kappa`` κ (``scheme.row_gain_max``, 0: off) bounds the row's gain too:
+
+        Σ_j |c_ij| > κ Σ_j c_ij   ⇒   c_ij ← c^MPS_ij.
+
+    Why: P_i = (Σ_j c_ij P_j − s_i) / Σ_j c_ij, so |P_i| ≤ G_i max_j |P_j| + |s_i| / Σ_j c_ij
+    with G_i = Σ_j |c_ij| / Σ_j c_ij; G_i = 1 where every c_ij ≥ 0 (the discrete maximum
+    principle), and negative coefficients let a row raise its pressure above every
+    neighbour's. Measured: every fluid row of the dam break's lattice that is not on the
+    surface has G = 1 (3 mm, t = 0); in the developed flow at the far wall's impact
+    (3 mm, t = 0.359 s) the 99.9th percentile is 1.52 and the largest 2.86, the row of
+    the particle that blew up a step later (P = 861 kPa among neighbours ≤ 191 kPa; its
+    two nearest neighbours, 0.6 l0 away, had c = −3.6e4 and −1.1e4 against a row sum of
+    5.1e4). Like η, κ is this module's choice, from those measured gains."""
     return kern.positive_rows(csr_offsets(pairs.i, pairs.n_own), np.ascontiguousarray(lap, dtype=np.float64),
-                              np.ascontiguousarray(pairs.w, dtype=np.float64), mps_laplacian_scale(ref), float(eta))
+                              np.ascontiguousarray(pairs.w, dtype=np.float64), mps_laplacian_scale(ref), float(eta),
+                              float(kappa))
 
 
 def gradient(pairs: Pairs, phi, phi_min, ref, select=None) -> np.ndarray:

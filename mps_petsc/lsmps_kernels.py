@@ -325,16 +325,18 @@ def geometry_print(dx, r):
 
 
 @njit(cache=True)
-def positive_rows(indptr, lap, w, k, eta):
-    """lap with every row whose sum is below η Σ_j k w_ij replaced by k w_ij (lsmps.positive_rows)."""
+def positive_rows(indptr, lap, w, k, eta, kappa):
+    """lap with every row whose sum is below η Σ_j k w_ij, or (κ > 0) whose Σ_j |c_ij|
+    exceeds κ Σ_j c_ij, replaced by k w_ij (lsmps.positive_rows)."""
     n = indptr.shape[0] - 1
     out = lap.copy()
     for a in range(n):
-        sl, sm = 0.0, 0.0
+        sl, sm, sa = 0.0, 0.0, 0.0
         for s in range(indptr[a], indptr[a + 1]):
             sl += lap[s]
             sm += k * w[s]
-        if sl < eta * sm:
+            sa += abs(lap[s])
+        if sl < eta * sm or (kappa > 0.0 and sa > kappa * sl):
             for s in range(indptr[a], indptr[a + 1]):
                 out[s] = k * w[s]
     return out

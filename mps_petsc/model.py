@@ -65,6 +65,7 @@ class Scheme:
     wall_normal_velocity: str = "none"  # none | approach | full: the extrapolated wall rows' u·n term (lsmps_walls)
     wall_divergence: str = "fluid_mean"  # fluid_mean | normal: the wall rows' velocity in ∇·u* (lsmps_walls)
     row_sum_min: float = 0.0  # η of lsmps.positive_rows (PPE rows with Σc < η Σc_MPS take the MPS row); 0: off
+    row_gain_max: float = 0.0  # κ of lsmps.positive_rows (PPE rows with Σ|c| > κ Σc take the MPS row); 0: off
 
     @property
     def fluid_side_walls(self) -> bool:
@@ -107,4 +108,5 @@ class Scheme:
             wall_normal_velocity=s["wall_normal_velocity"],
             wall_divergence=s["wall_divergence"],
             row_sum_min=s["row_sum_min"],
+            row_gain_max=s["row_gain_max"],
         )

@@ -55,6 +55,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.wall_normal_velocity": "none",
         "scheme.wall_divergence": "fluid_mean",
         "scheme.row_sum_min": 0.0,
+        "scheme.row_gain_max": 0.0,
     },
     "lsmps": {
         "particles.radius_ratio": 3.1,
@@ -77,6 +78,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.wall_normal_velocity": "full",
         "scheme.wall_divergence": "fluid_mean",
         "scheme.row_sum_min": 0.25,
+        "scheme.row_gain_max": 0.0,
         "solver.ksp_type": "gmres",
         "solver.pc_type": "hypre",
     },
@@ -108,6 +110,9 @@ def scheme_keys() -> dict:
         # η: a least-squares PPE row with Σ_j c_ij < η Σ_j c^MPS_ij takes the original MPS row
         # (lsmps.positive_rows; 0: off; needs scheme.laplacian: lsmps)
         "row_sum_min": Leaf("float", 0.0, non_negative),
+        # κ: a least-squares PPE row with Σ_j |c_ij| > κ Σ_j c_ij (its gain over the
+        # neighbours' pressures) takes the original MPS row too (lsmps.positive_rows; 0: off)
+        "row_gain_max": Leaf("float", 0.0, non_negative),
         "shifting": {
             # Lind et al. 2012 particle shifting (mps_petsc.shifting); off in 'original'.
             "enabled": Leaf("bool", False),
@@ -207,9 +212,13 @@ def check(case: dict, src: str) -> None:
     if s["wall_divergence"] != "fluid_mean" and s["wall_condition"] == "ppe":
         raise CaseError(src, "scheme.wall_divergence", "needs scheme.wall_condition: extrapolated or neumann, "
                         "not ppe")
-    if s["row_sum_min"] > 0 and s["laplacian"] != "lsmps":
-        raise CaseError(src, "scheme.row_sum_min", f"bounds the least-squares Laplacian's rows; "
-                        f"it needs scheme.laplacian: lsmps, not {s['laplacian']}")
+    for key in ("row_sum_min", "row_gain_max"):
+        if s[key] > 0 and s["laplacian"] != "lsmps":
+            raise CaseError(src, f"scheme.{key}", f"bounds the least-squares Laplacian's rows; "
+                            f"it needs scheme.laplacian: lsmps, not {s['laplacian']}")
+    if 0 < s["row_gain_max"] < 1:
+        raise CaseError(src, "scheme.row_gain_max", f"is a bound on Σ|c|/Σc, which is at least 1 for every "
+                        f"row with a positive sum; {s['row_gain_max']} would replace every row (0: off)")
     if s["surface_gradient"] == "first_order" and s["gradient"] != "lsmps":
         raise CaseError(src, "scheme.surface_gradient", f"first_order is the least-squares fit's; "
                         f"it needs scheme.gradient: lsmps, not {s['gradient']}")

@@ -325,8 +325,8 @@ def _free_surface(sim, st: StepState, ppe_pairs: Pairs) -> None:
     ps, ref, sch, n_own = sim.particles, sim.ref, sim.scheme, st.n_own
     with phase("mps:pnd"):
         st.lap = sch.laplacian(ppe_pairs, ref)
-        if sch.row_sum_min > 0:  # least-squares rows with too small a diagonal: the MPS row
-            st.lap = lsmps.positive_rows(ppe_pairs, st.lap, ref, sch.row_sum_min)
+        if sch.row_sum_min > 0 or sch.row_gain_max > 0:  # too small a diagonal, too large a gain: the MPS row
+            st.lap = lsmps.positive_rows(ppe_pairs, st.lap, ref, sch.row_sum_min, sch.row_gain_max)
         if sch.symmetric_laplacian:
             isolated = ppe_pairs.sum_i(st.lap) <= 0.0
         else:  # least-squares rows may sum to ≤ 0 at one-sided (wall) fits: count partners

@@ -387,6 +387,36 @@ def test_compiled_rows_are_the_numpy_forms_bit_for_bit(ref):
     assert np.array_equal(fit.apply(coef[:, 0], pos[:, 0]) + fit.apply(coef[:, 1], pos[:, 1]), fit.divergence(pos))
 
 
+def test_row_gain_bound(ref):
+    """scheme.row_gain_max κ (lsmps.positive_rows): a row with Σ|c| > κ Σc takes the MPS
+    row, every other row is kept. On a free block of lattice, regular and perturbed by
+    ±0.25 l0, every row at least one row inside the edge has gain Σ|c|/Σc ≤ 1.075
+    (measured: 1 on the lattice and from the second row in, 1.074 on the perturbed
+    second row), so κ = 1.2 and 2 keep them all; the edge rows (one-sided fits, gain up
+    to ∞ where Σc ≤ 0) are the ones replaced, each exactly where its gain exceeds κ."""
+    for perturb in (0.0, 0.25):
+        pos, _ = square_lattice(14, L0, perturb, SEED)
+        pairs = pairs_at(pos, ref.re)
+        lap = lsmps.fit_for(pairs, ref).laplacian
+        sums, gains = pairs.sum_i(lap), pairs.sum_i(np.abs(lap))
+        lo, hi = pos.min(axis=0), pos.max(axis=0)
+        inside = np.min(np.concatenate([pos - lo, hi - pos], axis=1), axis=1) > 0.5 * L0
+        mps_row = lsmps.mps_laplacian_row(pairs, ref)
+        for kappa in (1.2, 2.0):
+            high = gains > kappa * sums
+            assert not high[inside].any() and high[~inside].any()
+            got = lsmps.positive_rows(pairs, lap, ref, 0.0, kappa)
+            assert np.array_equal(got, np.where(high[pairs.i], mps_row, lap))
+
+
+def test_row_gain_needs_the_least_squares_laplacian():
+    from mps_petsc.config import load_case
+    with pytest.raises(CaseError, match="row_gain_max"):
+        load_case("cases/dam_break.yaml", ["scheme.row_gain_max=2"])
+    with pytest.raises(CaseError, match="row_gain_max"):
+        load_case("cases/dam_break.yaml", ["scheme.preset=lsmps", "scheme.row_gain_max=0.5"])
+
+
 def test_select_shares_add_up(lattice, ref):
     """``select`` keeps the selected pairs' terms, M_i from all pairs: the shares of a
     partition sum to the full gradient (linearity: round-off of the sums, 1e-12 of it)."""
