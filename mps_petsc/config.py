@@ -102,6 +102,7 @@ def schema():
             "surface_profile": Leaf("dict", None, nullable=True),  # {times, x_min, x_max, bin}
             "momentum_balance": Leaf("dict", None, nullable=True),  # {upstream_x, downstream_x, strip}
             "pressure_probes": Leaf("dict", None, nullable=True),  # {name: {at, radius, kind}}
+            "ppe_rows": Leaf("bool", False),  # least-squares PPE rows that fell back (columns fit_fallbacks, mps_rows)
             "progress_seconds": Leaf("float", 5.0, positive),
         },
         "output": {

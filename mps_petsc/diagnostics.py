@@ -279,9 +279,40 @@ class PressureProbes:
         return {c: float(v) for c, v in zip(self.columns, mean)}
 
 
+class PpeRows:
+    """How many least-squares PPE rows were not the 5-term fit's, columns ``fit_fallbacks``
+    and ``mps_rows`` (all ranks), each step's fluid rows that the PPE solved (not Dirichlet;
+    wall rows are left out, since scheme.wall_condition may replace them in the assembly):
+
+    - ``fit_fallbacks``: rows whose particle's fit fell back (FIRST_ORDER or NO_FIT,
+      mps_petsc.lsmps: too few neighbours or rcond₁ < 1e-3), which take the original MPS
+      Laplacian row;
+    - ``mps_rows``: rows of a 5-term fit replaced by the MPS row by ``scheme.row_sum_min``
+      or ``scheme.row_gain_max`` (lsmps.positive_rows).
+
+    ``diagnostics.ppe_rows: true``; needs ``scheme.laplacian: lsmps``. The step counts
+    them only when a case asks (Simulation.count_ppe_rows)."""
+
+    columns = ("fit_fallbacks", "mps_rows")
+
+    def __init__(self, case):
+        pass
+
+    @classmethod
+    def check(cls, params, case, src):
+        if params and case["scheme"]["laplacian"] != "lsmps":
+            raise CaseError(src, "diagnostics.ppe_rows", f"counts the least-squares PPE rows; it needs "
+                            f"scheme.laplacian: lsmps, not {case['scheme']['laplacian']}")
+        return params
+
+    def values(self, sim) -> dict:
+        counts = sim.comm.sum(np.array([sim.last.fit_fallbacks, sim.last.mps_rows], dtype=np.int64))
+        return {"fit_fallbacks": int(counts[0]), "mps_rows": int(counts[1])}
+
+
 # Order matters: momentum_balance reads the body force the step left, as drag does.
 DIAGNOSTICS = {"front_position": FrontPosition, "drag": Drag, "surface_profile": SurfaceProfile,
-               "momentum_balance": MomentumBalance, "pressure_probes": PressureProbes}
+               "momentum_balance": MomentumBalance, "pressure_probes": PressureProbes, "ppe_rows": PpeRows}
 
 
 def check(case: dict, src: str) -> None:

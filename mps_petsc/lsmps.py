@@ -288,7 +288,7 @@ def first_order_rows(pairs: Pairs, l0: float, radius: float | None = None) -> np
     return np.stack([w * (a * sx + b * sy), w * (b * sx + c * sy)], axis=1) / l0
 
 
-def positive_rows(pairs: Pairs, lap: np.ndarray, ref, eta: float, kappa: float = 0.0) -> np.ndarray:
+def positive_rows(pairs: Pairs, lap: np.ndarray, ref, eta: float, kappa: float = 0.0, return_replaced: bool = False):
     """The PPE Laplacian rows ``lap`` with every row whose sum is small replaced by the
     original MPS row (the fit's own fallback, 2d/(λ n0) w_ij, eqs. 2.22–2.23):
 
@@ -323,10 +323,14 @@ def positive_rows(pairs: Pairs, lap: np.ndarray, ref, eta: float, kappa: float =
     (3 mm, t = 0.359 s) the 99.9th percentile is 1.52 and the largest 2.86, the row of
     the particle that blew up a step later (P = 861 kPa among neighbours ≤ 191 kPa; its
     two nearest neighbours, 0.6 l0 away, had c = −3.6e4 and −1.1e4 against a row sum of
-    5.1e4). Like η, κ is this module's choice, from those measured gains."""
-    return kern.positive_rows(csr_offsets(pairs.i, pairs.n_own), np.ascontiguousarray(lap, dtype=np.float64),
-                              np.ascontiguousarray(pairs.w, dtype=np.float64), mps_laplacian_scale(ref), float(eta),
-                              float(kappa))
+    5.1e4). Like η, κ is this module's choice, from those measured gains.
+
+    Returns the rows, and with ``return_replaced`` also which owned particles' rows were
+    replaced (n_own,) (diagnostics.ppe_rows)."""
+    out, replaced = kern.positive_rows(csr_offsets(pairs.i, pairs.n_own), np.ascontiguousarray(lap, dtype=np.float64),
+                                       np.ascontiguousarray(pairs.w, dtype=np.float64), mps_laplacian_scale(ref),
+                                       float(eta), float(kappa))
+    return (out, replaced) if return_replaced else out
 
 
 def gradient(pairs: Pairs, phi, phi_min, ref, select=None) -> np.ndarray:

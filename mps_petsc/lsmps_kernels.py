@@ -327,9 +327,10 @@ def geometry_print(dx, r):
 @njit(cache=True)
 def positive_rows(indptr, lap, w, k, eta, kappa):
     """lap with every row whose sum is below η Σ_j k w_ij, or (κ > 0) whose Σ_j |c_ij|
-    exceeds κ Σ_j c_ij, replaced by k w_ij (lsmps.positive_rows)."""
+    exceeds κ Σ_j c_ij, replaced by k w_ij (lsmps.positive_rows); and which rows were."""
     n = indptr.shape[0] - 1
     out = lap.copy()
+    replaced = np.zeros(n, np.bool_)
     for a in range(n):
         sl, sm, sa = 0.0, 0.0, 0.0
         for s in range(indptr[a], indptr[a + 1]):
@@ -337,9 +338,10 @@ def positive_rows(indptr, lap, w, k, eta, kappa):
             sm += k * w[s]
             sa += abs(lap[s])
         if sl < eta * sm or (kappa > 0.0 and sa > kappa * sl):
+            replaced[a] = True
             for s in range(indptr[a], indptr[a + 1]):
                 out[s] = k * w[s]
-    return out
+    return out, replaced
 
 
 @njit(cache=True)

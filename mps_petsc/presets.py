@@ -56,6 +56,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.wall_divergence": "fluid_mean",
         "scheme.row_sum_min": 0.0,
         "scheme.row_gain_max": 0.0,
+        "diagnostics.ppe_rows": False,
     },
     "lsmps": {
         "particles.radius_ratio": 3.1,
@@ -79,6 +80,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.wall_divergence": "fluid_mean",
         "scheme.row_sum_min": 0.25,
         "scheme.row_gain_max": 0.0,
+        "diagnostics.ppe_rows": True,  # the fit's fallbacks counted each diagnostics step (issue 16 item 1)
         "solver.ksp_type": "gmres",
         "solver.pc_type": "hypre",
     },

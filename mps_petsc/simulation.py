@@ -60,6 +60,7 @@ class Simulation:
         self.body_force = BodyForce.from_case(case)
         # Per-stage impulses kept by the step, only for the momentum budget (module momentum_balance).
         self.record_impulses = bool((case["diagnostics"].get("momentum_balance") or {}).get("budget"))
+        self.count_ppe_rows = bool(case["diagnostics"].get("ppe_rows"))  # diagnostics.PpeRows
         self.checks = Checks(case)
         self.pinned_total = {"blocks": 0, "steps": 0}  # over this process's steps (from a restart: since it)
         self.good = None

@@ -53,6 +53,8 @@ class StepInfo:
     outflow: int = 0  # fluid particles deleted by boundary components (this rank)
     pinned_blocks: int = 0  # PPE blocks with no Dirichlet row, one row pinned (all ranks)
     ppe_retried: bool = False  # the pressure solve failed once and was retried (ppe.RETRY_OPTIONS)
+    fit_fallbacks: int = 0  # solved least-squares PPE rows whose fit fell back (this rank; sim.count_ppe_rows)
+    mps_rows: int = 0  # solved least-squares PPE rows given the MPS row by the sum / gain bounds (this rank)
     impulses: dict | None = None  # per owned particle, by stage (sim.record_impulses: _record_impulse)
 
 
@@ -127,7 +129,7 @@ def advance(sim) -> StepInfo:
     # ---- 6. PPE at r*: free surface, source, matrix, solve -----------------------------
     pairs_s = _neighbours_at_rstar(sim, st)
     ppe_pairs = _pnd_at_rstar(sim, st, pairs_s, info)  # uses up pairs_s
-    _free_surface(sim, st, ppe_pairs)
+    _free_surface(sim, st, ppe_pairs, info)
     # the columns of Dirichlet neighbours are eliminated (free_surface: the surface band's gradient)
     halo.refresh(ps, ["dirichlet", "free_surface"] if sim.scheme.surface_gradient == "first_order" else ["dirichlet"])
     _pin_isolated_blocks(sim, st, ppe_pairs, halo, info)
@@ -317,7 +319,7 @@ def _pnd_at_rstar(sim, st: StepState, pairs_s: Pairs, info: StepInfo) -> Pairs:
         return pairs_s.narrow(st.carries_p, st.carries_p)
 
 
-def _free_surface(sim, st: StepState, ppe_pairs: Pairs) -> None:
+def _free_surface(sim, st: StepState, ppe_pairs: Pairs, info: StepInfo) -> None:
     """The Dirichlet rows of the PPE (P = 0): free-surface particles, and particles
     whose Laplacian row sum vanishes (no PPE neighbour); ``free_surface`` and
     ``dirichlet`` of the owned particles. Keeps the Laplacian coefficients for the
@@ -325,8 +327,10 @@ def _free_surface(sim, st: StepState, ppe_pairs: Pairs) -> None:
     ps, ref, sch, n_own = sim.particles, sim.ref, sim.scheme, st.n_own
     with phase("mps:pnd"):
         st.lap = sch.laplacian(ppe_pairs, ref)
+        replaced = None
         if sch.row_sum_min > 0 or sch.row_gain_max > 0:  # too small a diagonal, too large a gain: the MPS row
-            st.lap = lsmps.positive_rows(ppe_pairs, st.lap, ref, sch.row_sum_min, sch.row_gain_max)
+            st.lap, replaced = lsmps.positive_rows(ppe_pairs, st.lap, ref, sch.row_sum_min, sch.row_gain_max,
+                                                   return_replaced=True)
         if sch.symmetric_laplacian:
             isolated = ppe_pairs.sum_i(st.lap) <= 0.0
         else:  # least-squares rows may sum to ≤ 0 at one-sided (wall) fits: count partners
@@ -351,6 +355,10 @@ def _free_surface(sim, st: StepState, ppe_pairs: Pairs) -> None:
             free_surface &= st.fluid
         ps["free_surface"][:n_own] = free_surface & st.carries_p[:n_own]
         ps["dirichlet"] = (free_surface | isolated) & st.carries_p[:n_own]
+        if sim.count_ppe_rows:  # diagnostics.ppe_rows: the solved fluid rows that are not the 5-term fit's
+            solved = st.fluid & ~ps["dirichlet"]  # (wall rows: lsmps_walls may replace them in the assembly)
+            info.fit_fallbacks = int(np.count_nonzero(solved & (lsmps.fit_for(ppe_pairs, ref).status != lsmps.FULL)))
+            info.mps_rows = int(np.count_nonzero(solved & replaced)) if replaced is not None else 0
 
 
 DIV_VELOCITY = "divergence_velocity"  # per-step field: u* of the fluid, ū* at wall rows

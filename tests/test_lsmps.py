@@ -409,14 +409,6 @@ def test_row_gain_bound(ref):
             assert np.array_equal(got, np.where(high[pairs.i], mps_row, lap))
 
 
-def test_row_gain_needs_the_least_squares_laplacian():
-    from mps_petsc.config import load_case
-    with pytest.raises(CaseError, match="row_gain_max"):
-        load_case("cases/dam_break.yaml", ["scheme.row_gain_max=2"])
-    with pytest.raises(CaseError, match="row_gain_max"):
-        load_case("cases/dam_break.yaml", ["scheme.preset=lsmps", "scheme.row_gain_max=0.5"])
-
-
 def test_select_shares_add_up(lattice, ref):
     """``select`` keeps the selected pairs' terms, M_i from all pairs: the shares of a
     partition sum to the full gradient (linearity: round-off of the sums, 1e-12 of it)."""

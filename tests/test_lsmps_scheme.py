@@ -107,6 +107,9 @@ def test_original_preset_is_the_default_scheme(tmp_path):
     (["scheme.wall_condition=extrapolated", "particles.radius_ratio=3.1", "solver.ksp_type=cg"], "solver.ksp_type"),
     (["scheme.preset=lsmp"], "scheme.preset"),
     (["scheme.wall_divergence=normal"], "scheme.wall_divergence"),  # the thesis's wall rows have no ū*
+    (["diagnostics.ppe_rows=true"], "diagnostics.ppe_rows"),  # counts least-squares rows: there are none
+    (["scheme.row_gain_max=2"], "scheme.row_gain_max"),  # bounds least-squares rows
+    (["scheme.preset=lsmps", "scheme.row_gain_max=0.5"], "scheme.row_gain_max"),  # a gain is >= 1
 ])
 def test_refusals_are_one_line(overrides, key):
     with pytest.raises(CaseError) as err:
@@ -367,6 +370,10 @@ def test_still_tank_with_the_preset(tmp_path):
       solve; docs/results/lsmps_still_water.md.)
     - 30 surface marks (the top row) at the end: the surface test still sees an
       undisturbed top row.
+    - no solved fluid row off the 5-term fit (diagnostics.ppe_rows, on in the preset):
+      every fit of a lattice with its walls is well conditioned (rcond₁ ≥ 0.008, the
+      fallback's bound 1e-3) and every lattice row's sum is ≥ 0.725 of the MPS row's
+      (row_sum_min 0.25), so a fallback or a replaced row here means a wrong bound.
 
     Measured: drift 3.9e-7 l0, bottom pressure 1.000000, 30 marks, v_max 1.3e-9 m/s."""
     from mps_petsc import load
@@ -394,6 +401,8 @@ def test_still_tank_with_the_preset(tmp_path):
     assert drift < 0.1
     assert abs(ratio - 1.0) < 0.01
     assert marks == 30
+    d = run.diagnostics
+    assert len(d["fit_fallbacks"]) >= 200 and not d["fit_fallbacks"].any() and not d["mps_rows"].any()
 
 
 DAM = CASES / "dam_break.yaml"
