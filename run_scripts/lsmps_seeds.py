@@ -4,6 +4,7 @@ front, over jittered starts: one setting against another, the same starts for bo
 
     python run_scripts/lsmps_seeds.py --run OUTDIR [L0_MM [END [SEEDS]]]   # runs (1 rank, one at a time), then the table
     python run_scripts/lsmps_seeds.py OUTDIR                              # the table from runs already there
+    (env SETTINGS=P_max0,agg_nl1: the settings run, by the first word of their names; default all)
 
 Runs: cases/dam_break.yaml with ``scheme.preset=lsmps`` at l0 (default 12 mm; Δt =
 1e-3 s × l0 / 12 mm, fixed), to END (default 1 s), from ``particles.jitter=1e-6``
@@ -13,7 +14,8 @@ pass the impact (0.31–0.36 s) is decided by differences of that size.
 
 Columns: setting, how many runs reached END, each run's end time, the mean front RMS
 of Z against the interFoam front (α = 0.5, run_scripts/lsmps_dam_break.py) over the
-runs, with its spread.
+runs, with its spread, and the mean wall time (run.json ``wall_s``) and GMRES
+iterations a step of the runs that reached END.
 """
 
 from __future__ import annotations
@@ -31,7 +33,15 @@ from lsmps_dam_break import front_against_reference, reference_front  # noqa: E4
 SETTINGS = {  # name: overrides and flags beside the preset
     "P_max0 (the preset's BoomerAMG)": [],
     "P_max4 (interpolation bounded to 4 entries a row)": ["-ppe_pc_hypre_boomeramg_P_max", "4"],
+    # BoomerAMG's set-up is 70 % of the preset's solve in a developed flow (2 mm, t = 0.124 s,
+    # docs/results/performance.md); aggressive coarsening on the first level cuts it about 3x
+    "agg_nl1 (aggressive coarsening on the first level)": ["-ppe_pc_hypre_boomeramg_agg_nl", "1"],
 }
+
+
+def _chosen() -> dict:
+    names = [n for n in os.environ.get("SETTINGS", "").split(",") if n]
+    return {k: v for k, v in SETTINGS.items() if not names or _name(k) in names}
 
 
 def _name(setting: str) -> str:
@@ -41,7 +51,7 @@ def _name(setting: str) -> str:
 def run_all(outdir: str, l0_mm: float, end: float, seeds: int) -> None:
     l0, dt = l0_mm / 1000.0, 1e-3 * l0_mm / 12.0
     for seed in range(1, seeds + 1):  # alternate the settings, so that load hits both alike
-        for setting, extra in SETTINGS.items():
+        for setting, extra in _chosen().items():
             d = os.path.join(outdir, f"{_name(setting)}_seed{seed}")
             cmd = [sys.executable, "-m", "mps_petsc", "cases/dam_break.yaml", "scheme.preset=lsmps",
                    f"particles.spacing={l0}", f"time.dt={dt}", "time.cfl=null", f"time.end={end}",
@@ -54,10 +64,10 @@ def report(outdir: str) -> None:
     from mps_petsc import load
 
     reference = reference_front()
-    print("| setting | reached the end | end times (s) | front RMS vs interFoam, mean ± std (runs) |")
-    print("|---|---|---|---|")
-    for setting in SETTINGS:
-        ends, rms, finished = [], [], 0
+    print("| setting | reached the end | end times (s) | front RMS vs interFoam, mean ± std (runs) | wall (s), mean of those that reached the end | GMRES it/step |")
+    print("|---|---|---|---|---|---|")
+    for setting in _chosen():
+        ends, rms, finished, walls, its = [], [], 0, [], []
         for seed in range(1, 100):
             d = os.path.join(outdir, f"{_name(setting)}_seed{seed}")
             if not os.path.exists(os.path.join(d, "run.json")):
@@ -65,12 +75,17 @@ def report(outdir: str) -> None:
             summary = json.load(open(os.path.join(d, "run.json")))
             run = load(d)
             ends.append(float(run.diagnostics["time"][-1]))
-            finished += summary.get("status") == "finished"
+            done = summary.get("status") == "finished"
+            finished += done
             rms.append(front_against_reference(run, reference)[3])
+            if done:
+                walls.append(summary["wall_s"])
+                its.append(float(np.mean(run.diagnostics["ksp_iterations"][1:])))
         if not ends:
             continue
         print(f"| {setting} | {finished} of {len(ends)} | {', '.join(f'{t:.4g}' for t in ends)} | "
-              f"{np.mean(rms):.4f} ± {np.std(rms):.4f} ({len(rms)}) |")
+              f"{np.mean(rms):.4f} ± {np.std(rms):.4f} ({len(rms)}) | "
+              f"{np.mean(walls) if walls else float('nan'):.1f} | {np.mean(its) if its else float('nan'):.2f} |")
 
 
 if __name__ == "__main__":
