@@ -200,6 +200,17 @@ class LeastSquares:
         return kern.first_order_apply(self.indptr, p.j, dx, r, self.radius, self.l0, self._first,
                                       np.ascontiguousarray(rows, dtype=np.bool_), _contiguous(phi))
 
+    def first_order_rcond(self) -> np.ndarray:
+        """rcond₁ of each owned particle's first-order moment matrix M1 (the 2 × 2 block of
+        M_i, which :meth:`first_order_gradient` inverts), 0 where it was not inverted.
+
+        From the kept inverse (a, b, c) = (M1yy, −M1xy, M1xx)/det alone: M1 = det·[[c, −b],
+        [−b, a]], so ‖M1‖₁ = det·‖M1⁻¹‖₁ and rcond₁ = 1/(det ‖M1⁻¹‖₁²) with 1/det = ac − b²."""
+        a, b, c = self._first[:, 0], self._first[:, 1], self._first[:, 2]
+        norm = np.maximum(np.abs(a) + np.abs(b), np.abs(b) + np.abs(c))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(norm > 0, (a * c - b * b) / np.where(norm > 0, norm, 1.0) ** 2, 0.0)
+
     def apply_laplacian(self, phi: np.ndarray) -> np.ndarray:
         """∇²φ_i = Σ_j c^∇²_ij (φ_j − φ_i) with the fallback rows."""
         return self.apply(self.laplacian, phi)

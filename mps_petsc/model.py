@@ -62,6 +62,7 @@ class Scheme:
     wall_condition: str = "ppe"  # ppe | neumann | extrapolated: the wall rows (module lsmps_walls)
     dummy_pressure: bool = False  # dummies carry the wall rows' pressure too (lsmps_walls; lsmps preset)
     surface_gradient: str = "fit"  # fit | first_order: ∇P in the free-surface band (timestep._gradient)
+    surface_gradient_rcond: float = 0.0  # first_order: no gradient where rcond₁(M1) is below this; 0: off
     wall_normal_velocity: str = "none"  # none | approach | full: the extrapolated wall rows' u·n term (lsmps_walls)
     wall_divergence: str = "fluid_mean"  # fluid_mean | normal: the wall rows' velocity in ∇·u* (lsmps_walls)
     row_sum_min: float = 0.0  # η of lsmps.positive_rows (PPE rows with Σc < η Σc_MPS take the MPS row); 0: off
@@ -105,6 +106,7 @@ class Scheme:
             wall_condition=s["wall_condition"],
             dummy_pressure=s["dummy_pressure"],
             surface_gradient=s["surface_gradient"],
+            surface_gradient_rcond=s["surface_gradient_rcond"],
             wall_normal_velocity=s["wall_normal_velocity"],
             wall_divergence=s["wall_divergence"],
             row_sum_min=s["row_sum_min"],

@@ -52,6 +52,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.wall_condition": "ppe",
         "scheme.dummy_pressure": False,
         "scheme.surface_gradient": "fit",
+        "scheme.surface_gradient_rcond": 0.0,
         "scheme.wall_normal_velocity": "none",
         "scheme.wall_divergence": "fluid_mean",
         "scheme.row_sum_min": 0.0,
@@ -76,6 +77,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.wall_condition": "extrapolated",
         "scheme.dummy_pressure": True,
         "scheme.surface_gradient": "first_order",
+        "scheme.surface_gradient_rcond": 0.0,
         "scheme.wall_normal_velocity": "full",
         "scheme.wall_divergence": "fluid_mean",
         "scheme.row_sum_min": 0.25,
@@ -102,6 +104,9 @@ def scheme_keys() -> dict:
         # a free surface, the pressure gradient of the least-squares fit's linear part
         # (lsmps.first_order_rows; needs scheme.gradient: lsmps; module timestep)
         "surface_gradient": Leaf("str", "fit", choices=("fit", "first_order")),
+        # first_order only: no gradient where the first-order fit's 2 × 2 moment matrix has
+        # rcond₁ below this (0: every invertible one; the 5-term fit's own fallback uses 1e-3)
+        "surface_gradient_rcond": Leaf("float", 0.0, non_negative),
         # none: P_w = Σ ω_j [P_j + ρ g·(x_w − x_j)]; approach / full: plus (ρ/Δt) v_j m·(x_w − x_j),
         # v_j = (u*_j − u_w − Δt g)·m, min(v_j, 0) for approach (extrapolated only; module lsmps_walls)
         "wall_normal_velocity": Leaf("str", "none", choices=("none", "approach", "full")),
@@ -221,6 +226,9 @@ def check(case: dict, src: str) -> None:
     if 0 < s["row_gain_max"] < 1:
         raise CaseError(src, "scheme.row_gain_max", f"is a bound on Σ|c|/Σc, which is at least 1 for every "
                         f"row with a positive sum; {s['row_gain_max']} would replace every row (0: off)")
+    if s["surface_gradient_rcond"] > 0 and s["surface_gradient"] != "first_order":
+        raise CaseError(src, "scheme.surface_gradient_rcond", f"bounds the first-order surface gradient; "
+                        f"it needs scheme.surface_gradient: first_order, not {s['surface_gradient']}")
     if s["surface_gradient"] == "first_order" and s["gradient"] != "lsmps":
         raise CaseError(src, "scheme.surface_gradient", f"first_order is the least-squares fit's; "
                         f"it needs scheme.gradient: lsmps, not {s['gradient']}")

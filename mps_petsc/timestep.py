@@ -532,7 +532,13 @@ def _gradient(sim, st: StepState, ppe_pairs: Pairs) -> np.ndarray:
     alternating particle by particle (the step's map assembled and solved with scipy);
     seeded, that pattern doubles every 0.047 s and, from round-off, stops the run at
     1.81 s; with the linear fit's gradient there it decays (1e-6 → 9e-8 m/s in 0.15 s)
-    and the map's largest eigenvalue is 1.00000 (docs/lsmps.md)."""
+    and the map's largest eigenvalue is 1.00000 (docs/lsmps.md).
+
+    ``scheme.surface_gradient_rcond`` r > 0: no gradient at a band particle whose
+    first-order moment matrix has rcond₁ < r (LeastSquares.first_order_rcond). Why: a lone
+    splash particle with two nearly collinear neighbours (a fluid particle 1.6 l0 away and a
+    wall 3.05 l0 away) had rcond₁ 1.4e-4 and, from the wall's 5.3e5 Pa, a velocity change of
+    17.7 m/s in one step (dam break, 1.5 mm; docs/results/dam_break_band.md)."""
     ps, ref, sch = sim.particles, sim.ref, sim.scheme
     with phase("mps:correction"):
         ppe_pairs.restore_geometry(ps["position"], ref.re)
@@ -543,7 +549,11 @@ def _gradient(sim, st: StepState, ppe_pairs: Pairs) -> np.ndarray:
         if sch.surface_gradient == "first_order":  # the linear fit's gradient in the surface band
             band = _surface_band(ps, ppe_pairs, st)
             if band.any():
-                first = lsmps.fit_for(ppe_pairs, ref).first_order_gradient(p_all, band)  # first_order_rows' gradient
+                fit = lsmps.fit_for(ppe_pairs, ref)
+                rows = band
+                if sch.surface_gradient_rcond > 0:  # an ill-conditioned linear fit gets no gradient, as NO_FIT
+                    rows = band & (fit.first_order_rcond() >= sch.surface_gradient_rcond)
+                first = fit.first_order_gradient(p_all, rows)  # first_order_rows' gradient, 0 off ``rows``
                 grad = np.where(band[:, None], first, grad)
         no_gradient = None
         if sch.gradient_condition is not None:

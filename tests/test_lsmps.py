@@ -409,6 +409,27 @@ def test_row_gain_bound(ref):
             assert np.array_equal(got, np.where(high[pairs.i], mps_row, lap))
 
 
+def test_first_order_rcond(ref):
+    """LeastSquares.first_order_rcond (scheme.surface_gradient_rcond) is rcond₁ of the
+    2 × 2 moment matrix the first-order surface gradient inverts, computed directly here
+    from M1 = Σ_j w_ij s_ij s_ijᵀ (agreement to round-off, 1e-12 relative). On free
+    lattice blocks, regular and perturbed by ±0.1 and ±0.25 l0, every particle's M1 has
+    rcond₁ ≥ 0.34 (measured 0.45, 0.40, 0.35), far above the fit's bound 1e-3; the splash
+    particle of the 1.5 mm dam break (a fluid neighbour at (−1.59, 0.38) l0, a wall at
+    (3.05, 0) l0) has 1.6e-4, below it."""
+    for perturb in (0.0, 0.1, 0.25):
+        pos, _ = square_lattice(14, L0, perturb, SEED)
+        assert lsmps.fit_for(pairs_at(pos, ref.re), ref).first_order_rcond().min() >= 0.34
+    pos = np.array([[0.0, 0.0], [-1.59, 0.38], [3.05, 0.0]]) * L0
+    pairs = pairs_at(pos, ref.re, n_own=1)
+    got = lsmps.fit_for(pairs, ref).first_order_rcond()[0]
+    w = (1.0 - pairs.r / ref.re) ** 2
+    s = pairs.dx / L0
+    m1 = np.einsum("p,pi,pj->ij", w, s, s)
+    want = 1.0 / (np.abs(m1).sum(axis=0).max() * np.abs(np.linalg.inv(m1)).sum(axis=0).max())
+    assert got == pytest.approx(want, rel=1e-12) and got < lsmps.RCOND_MIN
+
+
 def test_select_shares_add_up(lattice, ref):
     """``select`` keeps the selected pairs' terms, M_i from all pairs: the shares of a
     partition sum to the full gradient (linearity: round-off of the sums, 1e-12 of it)."""

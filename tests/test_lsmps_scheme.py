@@ -110,6 +110,7 @@ def test_original_preset_is_the_default_scheme(tmp_path):
     (["diagnostics.ppe_rows=true"], "diagnostics.ppe_rows"),  # counts least-squares rows: there are none
     (["scheme.row_gain_max=2"], "scheme.row_gain_max"),  # bounds least-squares rows
     (["scheme.preset=lsmps", "scheme.row_gain_max=0.5"], "scheme.row_gain_max"),  # a gain is >= 1
+    (["scheme.surface_gradient_rcond=1e-3"], "scheme.surface_gradient_rcond"),  # no first-order gradient here
 ])
 def test_refusals_are_one_line(overrides, key):
     with pytest.raises(CaseError) as err:
