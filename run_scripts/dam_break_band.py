@@ -14,6 +14,7 @@ Runs (``cases/dam_break.yaml``, to t = 0.6 s, one pressure probe, diagnostics ev
 - ``cone_*``: the same with the cone test (``CONE``: ``scheme.free_surface.cone=true``), and
   jittered starts of it (``_seedS``); ``conecfl_*`` the same at the case's Courant 0.15;
   ``gain_*``, ``gaincfl_*``: those with the row-gain bound too (``scheme.row_gain_max=2``);
+  ``rcondcfl_*``: ``gaincfl_*`` with ``scheme.surface_gradient_rcond=1e-3``;
   1.5 mm to t = 0.4 s.
 
 The reference (/work/shared/reference/README.md): interFoam at a/96 cells, its front at the
@@ -70,6 +71,7 @@ for seed in (1, 2):
 # centroid test no longer marks the compressed cluster at the far wall's corner P = 0
 CONE = [*SURFACE, "scheme.free_surface.cone=true"]
 GAIN = "scheme.row_gain_max=2"
+RCOND = "scheme.surface_gradient_rcond=1e-3"
 # (1.5 mm to 0.4 s only, past the impact: to 0.6 s takes about an hour on 2 ranks). ``conecfl_*``:
 # the same with the case's own Δt rule (Courant 0.15, Δt at most 1e-3 s · l0 / 12 mm), as the
 # original runs: at the fixed Δt the jet up the far wall runs at Courant ≈ 0.5 (5.8 m/s), where
@@ -80,7 +82,11 @@ for prefix, label, rule, spacings, seeds in (
         # ... and the row-gain bound (scheme.row_gain_max, lsmps.positive_rows): conecfl_3 blew
         # up from a row of gain 2.86 (the lattice's rows: 1)
         ("gain", "lsmps, cone test, row gain <= 2", ["time.cfl=null", GAIN], SPACINGS, {0.006: (1, 2), 0.003: (1,)}),
-        ("gaincfl", "lsmps, cone test, row gain <= 2, Courant 0.15", [GAIN], (0.003, 0.0015), {0.003: (1,)})):
+        ("gaincfl", "lsmps, cone test, row gain <= 2, Courant 0.15", [GAIN], (0.003, 0.0015), {0.003: (1,)}),
+        # ... and no first-order surface gradient where its 2 x 2 fit is ill-conditioned
+        # (scheme.surface_gradient_rcond): both 1.5 mm Courant-0.15 runs blew up from one
+        ("rcondcfl", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, Courant 0.15", [GAIN, RCOND],
+         (0.003, 0.0015), {0.003: (1,)})):
     for l0 in spacings:
         common = [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *rule, *(["time.end=0.4"] if l0 < 0.002 else [])]
         RUNS[f"{prefix}_{l0 * 1e3:g}"] = (label, l0, common)
