@@ -370,10 +370,11 @@ def fluid_side(indptr, j, dx, w, fluid, solid, velocity):
 
 @njit(cache=True)
 def extrapolated_rows(indptr, j, dx, w, coef, source, fluid, solid, dirichlet, g0, g1, density, scale,
-                      dummies, term, m, velocity, dt, approach):
+                      dummies, term, m, velocity, dt, approach, support):
     """The wall rows of lsmps_walls.extrapolated_rows in one pass (formulas there):
     returns (coef, source, rows), new arrays. ``term``: the normal-velocity term on
-    (m (n, 2) the unit normals, ``approach``: only v_j < 0 kept)."""
+    (m (n, 2) the unit normals, ``approach``: only v_j < 0 kept, its weights
+    w_wj / max(Σ_k w_wk, ``support``))."""
     n = indptr.shape[0] - 1
     out = coef.copy()
     src = source.copy()
@@ -387,6 +388,7 @@ def extrapolated_rows(indptr, j, dx, w, coef, source, fluid, solid, dirichlet, g
                 sw += w[s]
         if sw > 0.0:
             rows[a] = True
+            sv = max(sw, support)
             acc = 0.0
             nv = 0.0
             for s in range(indptr[a], indptr[a + 1]):
@@ -400,7 +402,7 @@ def extrapolated_rows(indptr, j, dx, w, coef, source, fluid, solid, dirichlet, g
                              + ((velocity[b, 1] - velocity[a, 1]) - dt * g1) * m[a, 1])
                         if approach:
                             v = min(v, 0.0)
-                        nv += om * v * (m[a, 0] * dx[s, 0] + m[a, 1] * dx[s, 1])
+                        nv += (w[s] / sv) * v * (m[a, 0] * dx[s, 0] + m[a, 1] * dx[s, 1])
                 else:
                     out[s] = 0.0
             rhs = scale * density * acc

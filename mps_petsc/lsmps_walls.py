@@ -80,6 +80,18 @@ round-off in the still tank (drift 2.6e-5 l0 at 4 s, growing about linearly, aga
 1.3e-8 l0 with ``full``) and the 6 mm dam break stops at 0.9775 s, so the preset takes
 ``full`` (docs/lsmps.md, "The dam break"). ``none``: the row above.
 
+``scheme.wall_velocity_support`` f (0, off, in the preset): the term's weights become
+w_wj / max(Σ_k w_wk, f n0). Adami's ω_j = w_wj / Σ_k w_wk extrapolates a pressure, and
+for that the normalisation is right whatever the support; for the velocity term it
+makes a wall particle that one fluid particle reaches at the edge of the kernel hold
+that particle as if the whole support were fluid moving at its velocity. Measured
+(1.5 mm dam break, Courant 0.15, both blow-ups; docs/results/dam_break_band.md): a
+splash particle 3.05 l0 from the far wall, the only fluid neighbour of a wall
+particle (w = 0.016 against n0 = 18.98 at r_e = 3.1 l0), moving into it at 3.8 m/s
+gave that wall row P_w = 5.3e5 Pa. With f n0 in the denominator a row with a full
+fluid side (Σw ≥ f n0) is unchanged and a sparsely reached one holds its fluid with
+their share of a full support.
+
 Both rows are written in the PPE's form Σ_j a_ij (P_j − P_i) = s_i (module ppe), on
 the Laplacian rows' scale (see each function). Wall particles with no fluid
 neighbour keep their Laplacian row (without ``dummy_pressure``) (no fluid fit reaches them: pair lists are
@@ -191,7 +203,7 @@ def neumann_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, side: Fluid
 def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: np.ndarray,
                       dirichlet: np.ndarray, gravity: np.ndarray, density: float, scale: float,
                       dummies: bool = False, normal_velocity: str = "none", side: FluidSide | None = None,
-                      velocity: np.ndarray | None = None, dt: float = 0.0):
+                      velocity: np.ndarray | None = None, dt: float = 0.0, support: float = 0.0):
     """Wall rows by extrapolation of the fluid's pressure (Adami, Hu & Adams, J. Comput.
     Phys. 231 (2012) 7057, eq. 27, with the wall at rest: a_w = 0):
 
@@ -222,7 +234,7 @@ def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: 
                                   _f64(coef), _f64(source), kind == FLUID, solid,
                                   np.ascontiguousarray(dirichlet[:n_own], dtype=np.bool_), g[0], g[1],
                                   float(density), float(scale), bool(dummies), term, _f64(m), u, float(dt),
-                                  normal_velocity == "approach")
+                                  normal_velocity == "approach", float(support))
 
 
 def _f64(a) -> np.ndarray:

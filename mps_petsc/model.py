@@ -64,6 +64,7 @@ class Scheme:
     surface_gradient: str = "fit"  # fit | first_order: ∇P in the free-surface band (timestep._gradient)
     surface_gradient_rcond: float = 0.0  # first_order: no gradient where rcond₁(M1) is below this; 0: off
     wall_normal_velocity: str = "none"  # none | approach | full: the extrapolated wall rows' u·n term (lsmps_walls)
+    wall_velocity_support: float = 0.0  # f: that term's weights w_wj / max(Σ_k w_wk, f n0); 0: w_wj / Σ_k w_wk
     wall_divergence: str = "fluid_mean"  # fluid_mean | normal: the wall rows' velocity in ∇·u* (lsmps_walls)
     row_sum_min: float = 0.0  # η of lsmps.positive_rows (PPE rows with Σc < η Σc_MPS take the MPS row); 0: off
     row_gain_max: float = 0.0  # κ of lsmps.positive_rows (PPE rows with Σ|c| > κ Σc take the MPS row); 0: off
@@ -108,6 +109,7 @@ class Scheme:
             surface_gradient=s["surface_gradient"],
             surface_gradient_rcond=s["surface_gradient_rcond"],
             wall_normal_velocity=s["wall_normal_velocity"],
+            wall_velocity_support=s["wall_velocity_support"],
             wall_divergence=s["wall_divergence"],
             row_sum_min=s["row_sum_min"],
             row_gain_max=s["row_gain_max"],

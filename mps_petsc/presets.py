@@ -54,6 +54,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.surface_gradient": "fit",
         "scheme.surface_gradient_rcond": 0.0,
         "scheme.wall_normal_velocity": "none",
+        "scheme.wall_velocity_support": 0.0,
         "scheme.wall_divergence": "fluid_mean",
         "scheme.row_sum_min": 0.0,
         "scheme.row_gain_max": 0.0,
@@ -79,6 +80,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "scheme.surface_gradient": "first_order",
         "scheme.surface_gradient_rcond": 0.0,
         "scheme.wall_normal_velocity": "full",
+        "scheme.wall_velocity_support": 0.0,
         "scheme.wall_divergence": "fluid_mean",
         "scheme.row_sum_min": 0.25,
         "scheme.row_gain_max": 0.0,
@@ -110,6 +112,10 @@ def scheme_keys() -> dict:
         # none: P_w = Σ ω_j [P_j + ρ g·(x_w − x_j)]; approach / full: plus (ρ/Δt) v_j m·(x_w − x_j),
         # v_j = (u*_j − u_w − Δt g)·m, min(v_j, 0) for approach (extrapolated only; module lsmps_walls)
         "wall_normal_velocity": Leaf("str", "none", choices=("none", "approach", "full")),
+        # f: the normal-velocity term's weights are w_wj / max(Σ_k w_wk, f n0) instead of
+        # w_wj / Σ_k w_wk, so a wall row that a few distant fluid particles reach holds them
+        # with their share of a full support, not all of it (0: off; module lsmps_walls)
+        "wall_velocity_support": Leaf("float", 0.0, non_negative),
         # the velocity the source's ∇·u* reads at a fluid-side wall row: fluid_mean, ū* (the
         # fluid's w-weighted mean); normal: ū* with its normal part replaced by the wall's,
         # (u_w + Δt g)·m (module lsmps_walls, divergence_velocity; wall_condition != ppe)
@@ -216,6 +222,9 @@ def check(case: dict, src: str) -> None:
     if s["wall_normal_velocity"] != "none" and s["wall_condition"] != "extrapolated":
         raise CaseError(src, "scheme.wall_normal_velocity", f"needs scheme.wall_condition: extrapolated, "
                         f"not {s['wall_condition']}")
+    if s["wall_velocity_support"] > 0 and s["wall_normal_velocity"] == "none":
+        raise CaseError(src, "scheme.wall_velocity_support", "weights the wall rows' normal-velocity term; "
+                        "it needs scheme.wall_normal_velocity: approach or full, not none")
     if s["wall_divergence"] != "fluid_mean" and s["wall_condition"] == "ppe":
         raise CaseError(src, "scheme.wall_divergence", "needs scheme.wall_condition: extrapolated or neumann, "
                         "not ppe")

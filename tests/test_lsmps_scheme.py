@@ -111,6 +111,7 @@ def test_original_preset_is_the_default_scheme(tmp_path):
     (["scheme.row_gain_max=2"], "scheme.row_gain_max"),  # bounds least-squares rows
     (["scheme.preset=lsmps", "scheme.row_gain_max=0.5"], "scheme.row_gain_max"),  # a gain is >= 1
     (["scheme.surface_gradient_rcond=1e-3"], "scheme.surface_gradient_rcond"),  # no first-order gradient here
+    (["scheme.wall_velocity_support=0.25"], "scheme.wall_velocity_support"),  # no normal-velocity term here
 ])
 def test_refusals_are_one_line(overrides, key):
     with pytest.raises(CaseError) as err:
@@ -151,6 +152,56 @@ def test_wall_divergence_normal_takes_the_walls_normal_velocity():
     at_rest = divergence_velocity(side, velocity, 3, "normal", g, dt)
     assert at_rest[0] == pytest.approx(u_bar[0], abs=1e-15)  # round-off of 9.81e-3
     assert (divergence_velocity(side, velocity, 3) == np.where(rows[:, None], u_bar, velocity)).all()
+
+
+def test_wall_velocity_support_weights_the_normal_velocity_term():
+    """scheme.wall_velocity_support f (lsmps_walls.extrapolated_rows): the normal-velocity
+    term's weights are w_wj / max(Σ_k w_wk, f n0). Two floor particles (normal +y): A
+    with one fluid neighbour 3.05 l0 above it moving down at 3.8 m/s (the lone splash
+    particle of the 1.5 mm dam break, docs/results/dam_break_band.md), B with a full
+    fluid support (Σw > f n0). Without the key A's term is (ρ/Δt) v m·(x_w − x_j) with
+    ω = 1 whatever w is; with it A's term is scaled by w / (f n0); B's is unchanged.
+    The hydrostatic part (ρ g·dx) keeps ω = w/Σw in both."""
+    from mps_petsc.lsmps_walls import FluidSide, extrapolated_rows
+    from mps_petsc.neighbours import Pairs
+    from mps_petsc.operators import Reference, weight
+    from mps_petsc.particles import FLUID, WALL
+
+    l0, rho, dt = 1.5e-3, 1000.0, 3.3e-5
+    ref = Reference.from_lattice(l0, 3.1)
+    g = np.array([0.0, -9.81])
+    # particles: 0 = A, 1 = B (walls, owned), 2 = A's splash particle, 3.. = B's fluid
+    b_dx = [(x * l0, y * l0) for x in (-2, -1, 0, 1, 2) for y in (1, 2, 3) if np.hypot(x, y) < 3.1]
+    dx = np.array([(0.0, 3.05 * l0)] + b_dx)
+    i = np.array([0] + [1] * len(b_dx))
+    j = np.array([2] + list(range(3, 3 + len(b_dx))))
+    r = np.hypot(dx[:, 0], dx[:, 1])
+    pairs = Pairs(i, j, dx, r, weight(r, ref.re), 2)
+    kind = np.array([WALL, WALL] + [FLUID] * (1 + len(b_dx)))
+    velocity = np.zeros((kind.size, 2))
+    velocity[2:, 1] = -3.8
+    side = FluidSide(np.array([True, True]), np.array([[0.0, 1.0], [0.0, 1.0]]), np.zeros((2, 2)))
+    coef, source = np.zeros(i.size), np.zeros(2)
+    dirichlet = np.zeros(kind.size, dtype=bool)
+
+    def rows(f):
+        return extrapolated_rows(pairs, coef, source, kind, dirichlet, g, rho, 1.0, False, "full", side,
+                                 velocity, dt, f * ref.n0)[1]
+
+    v = -3.8 - dt * g[1]  # (u*_j − u_w − Δt g)·m
+    hydro_a = rho * g[1] * 3.05 * l0
+    w_b = pairs.w[1:]
+    hydro_b = rho * g[1] * (w_b * dx[1:, 1]).sum() / w_b.sum()
+    term_b = rho / dt * v * (w_b * dx[1:, 1]).sum() / w_b.sum()
+    f = 0.25
+    assert w_b.sum() > f * ref.n0  # B has a full support: the key leaves its row alone
+    plain, supported = rows(0.0), rows(f)
+    # s_w = k [ρ Σ ω g·dx + (ρ/Δt) Σ ω' v m·dx], dx = x_j − x_w; round-off of sums of ~10 terms
+    assert plain[0] == pytest.approx(hydro_a + rho / dt * v * 3.05 * l0, rel=1e-12)
+    assert supported[0] == pytest.approx(hydro_a + rho / dt * v * 3.05 * l0 * pairs.w[0] / (f * ref.n0), rel=1e-12)
+    assert plain[1] == pytest.approx(hydro_b + term_b, rel=1e-12) and supported[1] == plain[1]
+    # the lone particle's term falls by w(3.05 l0)/(f n0): over a hundredfold here
+    assert abs(supported[0] - hydro_a) < 1e-2 * abs(plain[0] - hydro_a)
 
 
 def test_nonsymmetric_ppe_solves_a_manufactured_problem():
