@@ -14,7 +14,8 @@ Runs (``cases/dam_break.yaml``, to t = 0.6 s, one pressure probe, diagnostics ev
 - ``cone_*``: the same with the cone test (``CONE``: ``scheme.free_surface.cone=true``), and
   jittered starts of it (``_seedS``); ``conecfl_*`` the same at the case's Courant 0.15;
   ``gain_*``, ``gaincfl_*``: those with the row-gain bound too (``scheme.row_gain_max=2``);
-  ``rcondcfl_*``: ``gaincfl_*`` with ``scheme.surface_gradient_rcond=1e-3``;
+  ``rcondcfl_*``: ``gaincfl_*`` with ``scheme.surface_gradient_rcond=1e-3``; ``supcfl_*``:
+  ``rcondcfl_*`` with ``scheme.wall_velocity_support=0.25``;
   1.5 mm to t = 0.4 s.
 
 The reference (/work/shared/reference/README.md): interFoam at a/96 cells, its front at the
@@ -72,6 +73,7 @@ for seed in (1, 2):
 CONE = [*SURFACE, "scheme.free_surface.cone=true"]
 GAIN = "scheme.row_gain_max=2"
 RCOND = "scheme.surface_gradient_rcond=1e-3"
+SUPPORT = "scheme.wall_velocity_support=0.25"
 # (1.5 mm to 0.4 s only, past the impact: to 0.6 s takes about an hour on 2 ranks). ``conecfl_*``:
 # the same with the case's own Δt rule (Courant 0.15, Δt at most 1e-3 s · l0 / 12 mm), as the
 # original runs: at the fixed Δt the jet up the far wall runs at Courant ≈ 0.5 (5.8 m/s), where
@@ -86,7 +88,11 @@ for prefix, label, rule, spacings, seeds in (
         # ... and no first-order surface gradient where its 2 x 2 fit is ill-conditioned
         # (scheme.surface_gradient_rcond): both 1.5 mm Courant-0.15 runs blew up from one
         ("rcondcfl", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, Courant 0.15", [GAIN, RCOND],
-         (0.003, 0.0015), {0.003: (1,)})):
+         (0.003, 0.0015), {0.003: (1,)}),
+        # ... and the wall rows' normal-velocity term weighted by a full support (scheme.
+        # wall_velocity_support): a wall row reached by one splash particle held it at 5.3e5 Pa
+        ("supcfl", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, wall support 0.25, Courant 0.15",
+         [GAIN, RCOND, SUPPORT], (0.003, 0.0015), {0.003: (1,)})):
     for l0 in spacings:
         common = [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *rule, *(["time.end=0.4"] if l0 < 0.002 else [])]
         RUNS[f"{prefix}_{l0 * 1e3:g}"] = (label, l0, common)
