@@ -92,7 +92,7 @@ for prefix, label, rule, spacings, seeds in (
         # ... and the wall rows' normal-velocity term weighted by a full support (scheme.
         # wall_velocity_support): a wall row reached by one splash particle held it at 5.3e5 Pa
         ("supcfl", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, wall support 0.25, Courant 0.15",
-         [GAIN, RCOND, SUPPORT], (0.003, 0.0015), {0.003: (1,)})):
+         [GAIN, RCOND, SUPPORT], SPACINGS, {0.003: (1,)})):
     for l0 in spacings:
         common = [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *rule, *(["time.end=0.4"] if l0 < 0.002 else [])]
         RUNS[f"{prefix}_{l0 * 1e3:g}"] = (label, l0, common)
@@ -187,8 +187,8 @@ def report(outdirs, figure: str | None = None) -> None:
     ref, rows = collect(outdirs)
     print("| run | l0 (mm) | particles | reached (s) | status | steps | wall s | wall s to 0.35 s | scored to T | "
           "RMS vs α=0.1 | α=0.5 | α=0.9 | outside band [0.5, 0.1] | outside [0.9, 0.1] | "
-          "step to 2 l0 | Martin & Moyce raw / T−0.175 | far wall: mean, noise, median abs. deviation (Pa, samples) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "mean Z − Z(α=0.1) | step to 2 l0 | Martin & Moyce raw / T−0.175 | far wall: mean, noise, median abs. deviation (Pa, samples) |")
+    print("|" + "---|" * 18)
     for name in ORDER:
         if name not in rows:
             continue
