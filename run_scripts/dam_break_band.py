@@ -92,7 +92,7 @@ for prefix, label, rule, spacings, seeds in (
         # ... and the wall rows' normal-velocity term weighted by a full support (scheme.
         # wall_velocity_support): a wall row reached by one splash particle held it at 5.3e5 Pa
         ("supcfl", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, wall support 0.25, Courant 0.15",
-         [GAIN, RCOND, SUPPORT], SPACINGS, {0.003: (1,)})):
+         [GAIN, RCOND, SUPPORT], SPACINGS, {0.003: (1,), 0.0015: (1,)})):
     for l0 in spacings:
         common = [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *rule, *(["time.end=0.4"] if l0 < 0.002 else [])]
         RUNS[f"{prefix}_{l0 * 1e3:g}"] = (label, l0, common)
