@@ -80,7 +80,7 @@ round-off in the still tank (drift 2.6e-5 l0 at 4 s, growing about linearly, aga
 1.3e-8 l0 with ``full``) and the 6 mm dam break stops at 0.9775 s, so the preset takes
 ``full`` (docs/lsmps.md, "The dam break"). ``none``: the row above.
 
-``scheme.wall_velocity_support`` f (0, off, in the preset): the term's weights become
+``scheme.wall_velocity_support`` f (default 0, off, and 0 in the preset): the term's weights become
 w_wj / max(Σ_k w_wk, f n0). Adami's ω_j = w_wj / Σ_k w_wk extrapolates a pressure, and
 for that the normalisation is right whatever the support; for the velocity term it
 makes a wall particle that one fluid particle reaches at the edge of the kernel hold
@@ -90,7 +90,10 @@ splash particle 3.05 l0 from the far wall, the only fluid neighbour of a wall
 particle (w = 0.016 against n0 = 18.98 at r_e = 3.1 l0), moving into it at 3.8 m/s
 gave that wall row P_w = 5.3e5 Pa. With f n0 in the denominator a row with a full
 fluid side (Σw ≥ f n0) is unchanged and a sparsely reached one holds its fluid with
-their share of a full support.
+their share of a full support. With f = 0.25 (and the cone rule, the gain bound and the
+surface rcond) the 1.5 mm dam break at Courant 0.15 runs past the impact to 0.4 s (every
+run before stopped at 0.31–0.36 s); not yet in the preset (not measured on the other
+cases).
 
 Both rows are written in the PPE's form Σ_j a_ij (P_j − P_i) = s_i (module ppe), on
 the Laplacian rows' scale (see each function). Wall particles with no fluid
@@ -220,7 +223,10 @@ def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: 
     w_wk (a_ij = k w_ij / Σ w, s_i = 0: the original MPS row, normalised, a
     diagonally dominant row that keeps the system well posed; the least-squares row
     of such a particle, fitted over three or more wall layers alone, made GMRES
-    diverge in the first step, measured)."""
+    diverge in the first step, measured).
+
+    ``support`` (f n0 of scheme.wall_velocity_support; 0: off): the normal-velocity
+    term's weights are w_wj / max(Σ_k w_wk, support) (module docstring)."""
     n_own = pairs.n_own
     solid = solid_rows(kind[:n_own], dummies)
     g = np.asarray(gravity, dtype=np.float64)
