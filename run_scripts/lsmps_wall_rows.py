@@ -18,23 +18,21 @@ from __future__ import annotations
 import os
 import sys
 
-import h5py
 import numpy as np
 
 sys.path.insert(0, os.getcwd())
 
 from mps_petsc.neighbours import PairList  # noqa: E402
 from mps_petsc.operators import Reference, weight  # noqa: E402
+from mps_petsc.post.results import load  # noqa: E402
 
 RATIO = 3.1  # the least-squares preset's r_e / l0
 
 
 def main(run_dir: str, l0: float, count: int = 8) -> None:
-    with h5py.File(os.path.join(run_dir, "particles.h5"), "r") as fh:
-        snaps = fh["snapshots"]
-        g = snaps[sorted(snaps.keys(), key=int)[-1]]
-        t = float(g.attrs.get("time", np.nan))
-        pos, kind, ids, p, vel = (g[k][...] for k in ("position", "kind", "id", "pressure", "velocity"))
+    snap = load(run_dir).snapshot(-1, ("position", "kind", "id", "pressure", "velocity"))
+    t = snap.time
+    pos, kind, ids, p, vel = (snap[k] for k in ("position", "kind", "id", "pressure", "velocity"))
     re, n0 = RATIO * l0, Reference.from_lattice(l0, RATIO).n0
     pos = np.ascontiguousarray(pos, dtype=np.float64)
     pairs = PairList(pos, len(pos), 1.05 * re).at(pos, re)
