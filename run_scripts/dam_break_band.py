@@ -4,6 +4,7 @@ pressure noise and the wall time (docs/results/dam_break_band.md).
 
     python run_scripts/dam_break_band.py --run OUTDIR [NAME ...] [--ranks N]   # the runs (1 rank unless --ranks, one at a time), then the table
     python run_scripts/dam_break_band.py OUTDIR [OUTDIR ...] [--figure PNG]   # the table (and the error-against-wall-time picture) of the runs in those folders
+    python run_scripts/dam_break_band.py OUTDIR ... --ensemble-figure RULE PNG   # and one rule's mean fronts over its starts (e.g. supcfl)
 
 Runs (``cases/dam_break.yaml``, to t = 0.6 s, one pressure probe, diagnostics every step):
 
@@ -15,7 +16,9 @@ Runs (``cases/dam_break.yaml``, to t = 0.6 s, one pressure probe, diagnostics ev
   jittered starts of it (``_seedS``); ``conecfl_*`` the same at the case's Courant 0.15;
   ``gain_*``, ``gaincfl_*``: those with the row-gain bound too (``scheme.row_gain_max=2``);
   ``rcondcfl_*``: ``gaincfl_*`` with ``scheme.surface_gradient_rcond=1e-3``; ``supcfl_*``:
-  ``rcondcfl_*`` with ``scheme.wall_velocity_support=0.25``;
+  ``rcondcfl_*`` with ``scheme.wall_velocity_support=0.25``; ``srcwall_*``: ``rcondcfl_*`` with
+  ``scheme.wall_normal_velocity=none scheme.wall_divergence=normal`` (the wall's normal
+  velocity in the source, not in the wall rows' pressure);
   1.5 mm to t = 0.4 s.
 
 The reference (/work/shared/reference/README.md): interFoam at a/96 cells, its front at the
@@ -74,6 +77,7 @@ CONE = [*SURFACE, "scheme.free_surface.cone=true"]
 GAIN = "scheme.row_gain_max=2"
 RCOND = "scheme.surface_gradient_rcond=1e-3"
 SUPPORT = "scheme.wall_velocity_support=0.25"
+WALL_SOURCE = ["scheme.wall_normal_velocity=none", "scheme.wall_divergence=normal"]
 # (1.5 mm to 0.4 s only, past the impact: to 0.6 s takes about an hour on 2 ranks). ``conecfl_*``:
 # the same with the case's own Δt rule (Courant 0.15, Δt at most 1e-3 s · l0 / 12 mm), as the
 # original runs: at the fixed Δt the jet up the far wall runs at Courant ≈ 0.5 (5.8 m/s), where
@@ -92,7 +96,12 @@ for prefix, label, rule, spacings, seeds in (
         # ... and the wall rows' normal-velocity term weighted by a full support (scheme.
         # wall_velocity_support): a wall row reached by one splash particle held it at 5.3e5 Pa
         ("supcfl", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, wall support 0.25, Courant 0.15",
-         [GAIN, RCOND, SUPPORT], SPACINGS, {0.003: (1,), 0.0015: (1,)})):
+         [GAIN, RCOND, SUPPORT], SPACINGS, {0.012: (1, 2, 3), 0.006: (1, 2, 3), 0.003: (1, 2, 3), 0.0015: (1, 2)}),
+        # ... with no normal-velocity term in the wall rows and the wall's normal velocity in
+        # the source instead (the square's choice): the term held the floor's first fluid row
+        # near rest under the surge and lifted its nose off the floor (run_scripts/dam_break_tip.py)
+        ("srcwall", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, wall velocity in the source, Courant 0.15",
+         [GAIN, RCOND, *WALL_SOURCE], SPACINGS, {0.012: (1, 2, 3), 0.006: (1, 2, 3), 0.003: (1,)})):
     for l0 in spacings:
         common = [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *rule, *(["time.end=0.4"] if l0 < 0.002 else [])]
         RUNS[f"{prefix}_{l0 * 1e3:g}"] = (label, l0, common)
@@ -181,7 +190,7 @@ def collect(outdirs):
     return ref, rows
 
 
-def report(outdirs, figure: str | None = None) -> None:
+def report(outdirs, figure: str | None = None, ensemble_figure=None) -> None:
     from mps_petsc.post.plot import front_error
 
     ref, rows = collect(outdirs)
@@ -214,8 +223,86 @@ def report(outdirs, figure: str | None = None) -> None:
         print(f"| {name} | {l0 * 1e3:g} | {summary.get('n_particles', '?')} | {t[-1]:.4g} | {status} | "
               f"{summary.get('steps', '?')} | {summary.get('wall_s', math.nan):.0f} | {r['wall']:.0f} | {r['T_end']:.3g} | "
               + " | ".join(cells) + f" | {step} | {mm} | {pm:.0f}, {noise:.0f}, {med:.0f} ({n}) |")
+    means = ensemble_report(ref, rows)
     if figure:
         plot(rows, figure)
+    if ensemble_figure:
+        plot_ensembles(ref, means, *ensemble_figure)
+
+
+def ensembles(rows):
+    """The runs grouped by rule and spacing: ``{(prefix, l0): [names]}``, the unjittered
+    start and its jittered ones (``prefix_L0`` and ``prefix_L0_seedS``), groups of two or more."""
+    groups = {}
+    for name in ORDER:
+        if name in rows:
+            base = name.split("_seed")[0]
+            groups.setdefault((base.rsplit("_", 1)[0], RUNS[name][1]), []).append(name)
+    return {k: v for k, v in groups.items() if len(v) >= 2}
+
+
+def ensemble_report(ref, rows) -> None:
+    """Round-off moves a fine front by more than the target (the jittered starts), so the
+    front of one start is one sample: per rule and spacing, the starts' scores (mean, sample
+    std), their mean front Z̄(T) against the band, the scatter between starts (RMS over the
+    window of the starts' std of Z) and the step of Z̄ to the same rule's Z̄ at 2 l0. Each
+    group is scored over the reference times every one of its starts reached."""
+    groups = ensembles(rows)
+    if not groups:
+        return {}
+    Tr = ref[0]
+    print()
+    print("| rule | l0 (mm) | starts | scored to T | outside band, each start | mean ± std | mean front Z̄: outside band | "
+          "Z̄ − Z(α=0.1), mean | scatter between starts | step of Z̄ to 2 l0 |")
+    print("|" + "---|" * 10)
+    means = {}
+    for (prefix, l0), names in sorted(groups.items(), key=lambda kv: (kv[0][0], -kv[0][1])):
+        keep = Tr <= min(rows[n]["T"][-1] for n in names)
+        if not keep.any():
+            continue
+        T = Tr[keep]
+        z = np.array([np.interp(T, rows[n]["T"], rows[n]["Z"]) for n in names])
+        zbar = z.mean(axis=0)
+        means[(prefix, l0)] = (T, zbar, z.std(axis=0, ddof=1), len(names))
+        sub = tuple(a[keep] for a in ref)
+        s, _ = scores(T, zbar, sub)
+        each = [scores(T, zi, sub)[0]["band"] for zi in z]
+        scatter = math.sqrt(float(np.mean(z.std(axis=0, ddof=1) ** 2)))
+        step = "–"
+        if (prefix, 2 * l0) in means:
+            Tc, zc = means[(prefix, 2 * l0)][:2]
+            Tcom = T[T <= Tc[-1]]
+            e = np.interp(Tcom, T, zbar) - np.interp(Tcom, Tc, zc)
+            step = f"{math.sqrt(float(np.mean(e * e))):.4f}"
+        print(f"| {prefix} | {l0 * 1e3:g} | {len(names)} | {T[-1]:.3g} | {', '.join(f'{b:.4f}' for b in each)} | "
+              f"{np.mean(each):.4f} ± {np.std(each, ddof=1):.4f} | {s['band']:.4f} | {s['bias']:+.4f} | {scatter:.4f} | {step} |")
+    return means
+
+
+def plot_ensembles(ref, means, prefix: str, figure: str) -> None:
+    """Z̄ − Z(α = 0.1) against T for one rule's spacings, ± the starts' std shaded, over
+    the reference's band [Z(α=0.5) − Z(α=0.1), 0]."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    Tr, Z5, Z1 = ref[0], ref[1], ref[2]
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.fill_between(Tr, Z5 - Z1, 0.0, color="0.8", label="interFoam band [α = 0.5, α = 0.1]")
+    for (p, l0), (T, zbar, std, n) in sorted(means.items(), key=lambda kv: -kv[0][1]):
+        if p != prefix:
+            continue
+        z1 = np.interp(T, Tr, Z1)
+        line, = ax.plot(T, zbar - z1, label=f"{l0 * 1e3:g} mm, mean of {n} starts")
+        ax.fill_between(T, zbar - z1 - std, zbar - z1 + std, color=line.get_color(), alpha=0.2, lw=0)
+    ax.set_xlabel("T = t (2g/a)^1/2")
+    ax.set_ylabel("Z − Z(α = 0.1)")
+    ax.set_title(f"Dam-break front, {prefix}: mean over starts ± std")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(figure, dpi=120)
+    print(f"wrote {figure}")
 
 
 def plot(rows, figure: str) -> None:
@@ -255,6 +342,11 @@ if __name__ == "__main__":
         i = args.index("--figure")
         fig = args[i + 1]
         del args[i:i + 2]
+    ens = None
+    if "--ensemble-figure" in args:  # --ensemble-figure RULE PNG
+        i = args.index("--ensemble-figure")
+        ens = (args[i + 1], args[i + 2])
+        del args[i:i + 3]
     ranks = 1
     if "--ranks" in args:
         i = args.index("--ranks")
@@ -263,4 +355,4 @@ if __name__ == "__main__":
     if args and args[0] == "--run":
         run_all(args[1], args[2:], ranks)
         args = [args[1]]
-    report(args, fig)
+    report(args, fig, ens)
