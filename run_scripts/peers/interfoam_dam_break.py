@@ -1,6 +1,6 @@
 """Peer runner: the Martin & Moyce dam break with OpenFOAM v1912 interFoam (VOF, MULES).
 
-    python run_scripts/peers/interfoam_dam_break.py OUTDIR --cells-per-a N --ranks {1,2} [--end 0.35]
+    python run_scripts/peers/interfoam_dam_break.py OUTDIR --cells-per-a N --ranks {1,2} [--end 0.35] [--walls slip] [--rho-air R]
 
 Writes a complete case into OUTDIR/case (dictionaries generated here from the damBreak
 tutorial's, /usr/share/doc/openfoam-examples/.../interFoam/laminar/damBreak), runs blockMesh,
@@ -20,10 +20,10 @@ Notes
   133, 0.5985 m; N = 96: 267, 0.60075 m). One cell thick (dz = dx), front/back empty. The
   column's edges x = a, y = 2a fall on cell faces, so setFields gives a sharp step.
   Cells: N = 24: 6 432; N = 48: 25 536; N = 96: 102 528.
-- Boundaries as the tutorial: walls noSlip / fixedFluxPressure / zeroGradient alpha; the
+- Boundaries as the tutorial: walls noSlip (``--walls slip``: free slip) / fixedFluxPressure / zeroGradient alpha; the
   top is "atmosphere": p_rgh totalPressure p0 0, U pressureInletOutletVelocity,
   alpha inletOutlet (inlet 0).
-- Physics: water rho 1000, nu 1e-6; air rho 1, nu 1.48e-5; sigma 0.07; g = (0 -9.81 0);
+- Physics: water rho 1000, nu 1e-6; air rho 1 (``--rho-air``), nu 1.48e-5; sigma 0.07; g = (0 -9.81 0);
   laminar. Numerics as the tutorial (Euler; div(rhoPhi,U) linearUpwind, div(phi,alpha)
   vanLeer, div(phirb,alpha) linear; MULES nAlphaCorr 2, nAlphaSubCycles 1, cAlpha 1,
   MULESCorr yes, nLimiterIter 5; PIMPLE nOuterCorrectors 1, nCorrectors 3,
@@ -138,7 +138,7 @@ def geometry(n):
     return dx, nx, ny, ny * dx
 
 
-def write_case(case, n, end, ranks):
+def write_case(case, n, end, ranks, wall="noSlip"):
     dx, nx, ny, H = geometry(n)
     L = nx * dx
     s = SETTINGS
@@ -300,7 +300,7 @@ sigma {s['sigma']!r};
                 "type inletOutlet; inletValue uniform 0; value uniform 0;"))
     _write(case, "0/U", "volVectorField",
            "dimensions [0 1 -1 0 0 0 0];\ninternalField uniform (0 0 0);\n"
-           + bf("type noSlip;", "type pressureInletOutletVelocity; value uniform (0 0 0);"))
+           + bf(f"type {wall};", "type pressureInletOutletVelocity; value uniform (0 0 0);"))
     _write(case, "0/p_rgh", "volScalarField",
            "dimensions [1 -1 -2 0 0 0 0];\ninternalField uniform 0;\n"
            + bf("type fixedFluxPressure; value uniform 0;",
@@ -407,6 +407,10 @@ def main(argv=None):
     ap.add_argument("--cells-per-a", type=int, required=True, dest="n")
     ap.add_argument("--ranks", type=int, choices=(1, 2), default=1)
     ap.add_argument("--end", type=float, default=0.35)
+    # the reference's physics one piece at a time (docs/results/dam_break_band.md, "The
+    # grid solver's own physics"): free-slip walls, a lighter air
+    ap.add_argument("--walls", choices=("noSlip", "slip"), default="noSlip")
+    ap.add_argument("--rho-air", type=float, default=1.0, dest="rho_air")
     ap.add_argument("--verify-centres", action="store_true",
                     help="check the arithmetic cell centres against postProcess writeCellCentres")
     args = ap.parse_args(argv)
@@ -417,7 +421,8 @@ def main(argv=None):
         shutil.rmtree(case)
     case.mkdir(parents=True)
     env = foam_env()
-    dx, nx, ny, H = write_case(case, args.n, args.end, args.ranks)
+    SETTINGS["rho_air"], SETTINGS["walls"] = args.rho_air, args.walls
+    dx, nx, ny, H = write_case(case, args.n, args.end, args.ranks, args.walls)
     ncells = nx * ny
     if args.ranks == 1:
         solver_cmd = ["interFoam"]
