@@ -18,7 +18,8 @@ Runs (``cases/dam_break.yaml``, to t = 0.6 s, one pressure probe, diagnostics ev
   ``rcondcfl_*``: ``gaincfl_*`` with ``scheme.surface_gradient_rcond=1e-3``; ``supcfl_*``:
   ``rcondcfl_*`` with ``scheme.wall_velocity_support=0.25``; ``srcwall_*``: ``rcondcfl_*`` with
   ``scheme.wall_normal_velocity=none scheme.wall_divergence=normal`` (the wall's normal
-  velocity in the source, not in the wall rows' pressure);
+  velocity in the source, not in the wall rows' pressure); ``srcwall07_*``: those with
+  ``scheme.collision.solid_distance=0.7``;
   1.5 mm to t = 0.4 s.
 
 The reference (/work/shared/reference/README.md): interFoam at a/96 cells, its front at the
@@ -101,7 +102,12 @@ for prefix, label, rule, spacings, seeds in (
         # the source instead (the square's choice): the term held the floor's first fluid row
         # near rest under the surge and lifted its nose off the floor (run_scripts/dam_break_tip.py)
         ("srcwall", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, wall velocity in the source, Courant 0.15",
-         [GAIN, RCOND, *WALL_SOURCE], SPACINGS, {0.012: (1, 2, 3), 0.006: (1, 2, 3), 0.003: (1,)})):
+         [GAIN, RCOND, *WALL_SOURCE], SPACINGS, {0.012: (1, 2, 3), 0.006: (1, 2, 3), 0.003: (1,)}),
+        # ... with the collision model's wall distance of the shipped case and the square's
+        # runs (0.7 l0): srcwall_3 stopped on a particle through the back wall at 0.239 s
+        ("srcwall07", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, wall velocity in the source, "
+         "solid distance 0.7, Courant 0.15", [GAIN, RCOND, *WALL_SOURCE, "scheme.collision.solid_distance=0.7"],
+         (0.012, 0.006, 0.003), {})):
     for l0 in spacings:
         common = [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *rule, *(["time.end=0.4"] if l0 < 0.002 else [])]
         RUNS[f"{prefix}_{l0 * 1e3:g}"] = (label, l0, common)
