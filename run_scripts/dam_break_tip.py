@@ -40,7 +40,8 @@ LINK, RATIO = 1.5, 3.1  # in l0: the body's link length; the least-squares prese
 
 def tip(path: str, l0: float, ref) -> None:
     run = load(path)
-    floor = None
+    start = run.snapshot(0, ["kind", "position"])  # the fluid's lowest row starts l0/2 above the floor
+    floor = start["position"][start["kind"] == FLUID][:, 1].min() - 0.5 * l0
     print(f"{path} (l0 = {l0 * 1e3:g} mm)")
     print("| t (s) | T | rule | floor row | body | ref α=0.5, 0.1 | u row 1, rows 3–8 (m/s) | ahead of body | largest piece | heights (l0) | u (m/s) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
@@ -48,9 +49,6 @@ def tip(path: str, l0: float, ref) -> None:
         if k == 0 or t * np.sqrt(2 * G / A) > T_END + 0.3:
             continue
         s = run.snapshot(k, ["kind", "position", "velocity"])
-        if floor is None:  # the fluid's lowest row at the start sits l0/2 above the floor
-            floor = run.snapshot(0, ["kind", "position"])
-            floor = floor["position"][floor["kind"] == FLUID][:, 1].min() - 0.5 * l0
         fluid = s["kind"] == FLUID
         x, u = s["position"][fluid], s["velocity"][fluid]
         tree = cKDTree(x)
