@@ -247,12 +247,13 @@ def ensembles(rows):
     return {k: v for k, v in groups.items() if len(v) >= 2}
 
 
-def ensemble_report(ref, rows) -> None:
+def ensemble_report(ref, rows) -> dict:
     """Round-off moves a fine front by more than the target (the jittered starts), so the
     front of one start is one sample: per rule and spacing, the starts' scores (mean, sample
     std), their mean front Z̄(T) against the band, the scatter between starts (RMS over the
     window of the starts' std of Z) and the step of Z̄ to the same rule's Z̄ at 2 l0. Each
-    group is scored over the reference times every one of its starts reached."""
+    group is scored over the reference times every one of its starts reached. Returns each
+    group's mean front for the picture: {(prefix, l0): (T, Z̄, std, starts)}."""
     groups = ensembles(rows)
     if not groups:
         return {}
