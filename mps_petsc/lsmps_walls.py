@@ -80,8 +80,9 @@ round-off in the still tank (drift 2.6e-5 l0 at 4 s, growing about linearly, aga
 1.3e-8 l0 with ``full``) and the 6 mm dam break stops at 0.9775 s, so the preset takes
 ``full`` (docs/lsmps.md, "The dam break"). ``none``: the row above.
 The term's price, measured (6 mm dam break, the preset with the dam break's surface rule and
-with the keys below; docs/results/dam_break_band.md, "Starts taken together"): it reads the normal velocity of every fluid neighbour within 3 l0, not the
-fluid's at the wall, so under the surge's nose, fluid coming down onto the floor, the floor
+with the keys below; docs/results/dam_break_band.md, "Starts taken together"): it reads the
+normal velocity of every fluid neighbour within 3 l0, not the fluid's at the wall, so under
+the surge's nose, fluid coming down onto the floor, the floor
 rows carry −4.8 … +10 kPa beside a layer whose ρ g h is 0.6–1.6 kPa; the floor's first
 fluid row is slowed to rest and pushed back (−0.47 m/s at t = 0.25 s against 2.6 m/s above
 it) and the front rides over it. ``none`` with ``scheme.wall_divergence: normal`` keeps

@@ -31,10 +31,10 @@ sys.path.insert(0, os.getcwd())
 from mps_petsc.particles import FLUID  # noqa: E402
 from mps_petsc.post.results import load  # noqa: E402
 
-A, G = 0.216, 9.81
-REFERENCE = "/work/shared/reference/dam_break_interfoam_front.csv"
+from dam_break_band import A, G, REFERENCE, WINDOW  # noqa: E402  (the band table's column, reference, window)
+
 CELL = 0.00225  # m: the reference's cell, a/96 (its front is read along the first cell row)
-T_END = 3.0  # the window's end in T = t sqrt(2g/a) (issue 16), t = 0.315 s
+T_END = WINDOW[1]  # the window's end in T = t sqrt(2g/a) (issue 16), t = 0.315 s
 LINK, RATIO = 1.5, 3.1  # in l0: the body's link length; the least-squares preset's r_e
 
 

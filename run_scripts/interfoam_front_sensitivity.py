@@ -25,9 +25,7 @@ import sys
 
 import numpy as np
 
-A, G = 0.216, 9.81
-REFERENCE = "/work/shared/reference/dam_break_interfoam_front.csv"
-WINDOW = (0.3, 3.0)
+from dam_break_band import A, REFERENCE, WINDOW  # the particle runs' column, reference and window
 VARIANTS = {"noslip": [], "slip": ["--walls", "slip"], "air": ["--rho-air", "0.01"],
             "slipair": ["--walls", "slip", "--rho-air", "0.01"]}
 LEVELS = (("x_alpha01_m", "α = 0.1"), ("x_m", "α = 0.5"), ("x_alpha09_m", "α = 0.9"))
@@ -52,7 +50,7 @@ def report(outdir: str) -> None:
     ref = np.genfromtxt(REFERENCE, delimiter=",", names=True)
     keep = (ref["T"] >= WINDOW[0]) & (ref["T"] <= WINDOW[1])
     t_ref, z1 = ref["t_s"][keep], ref["Z_alpha01"][keep]
-    runs = sorted(d for d in os.listdir(outdir) if os.path.exists(os.path.join(outdir, d, "front.csv")))
+    runs = [d for d in os.listdir(outdir) if os.path.exists(os.path.join(outdir, d, "front.csv"))]
     print("| run | grid | steps | wall s | level | mean Z − Z_ref(α=0.1) | vs no-slip, same grid: mean | RMS |")
     print("|---|---|---|---|---|---|---|---|")
     for name in sorted(runs, key=lambda r: (int(r.rsplit("_", 1)[1]), list(VARIANTS).index(r.rsplit("_", 1)[0]))):
