@@ -370,10 +370,11 @@ def fluid_side(indptr, j, dx, w, fluid, solid, velocity):
 
 @njit(cache=True)
 def extrapolated_rows(indptr, j, dx, w, coef, source, fluid, solid, dirichlet, g0, g1, density, scale,
-                      dummies, term, m, velocity, dt, approach, support):
+                      dummies, term, m, velocity, dt, mode, support, clearance):
     """The wall rows of lsmps_walls.extrapolated_rows in one pass (formulas there):
     returns (coef, source, rows), new arrays. ``term``: the normal-velocity term on
-    (m (n, 2) the unit normals, ``approach``: only v_j < 0 kept, its weights
+    (m (n, 2) the unit normals; ``mode`` 0 full, 1 approach: only v_j < 0 kept, 2 gap:
+    min(v_j + max(m·(x_j − x_w) − ``clearance``, 0)/Δt, 0); its weights
     w_wj / max(Σ_k w_wk, ``support``))."""
     n = indptr.shape[0] - 1
     out = coef.copy()
@@ -400,9 +401,12 @@ def extrapolated_rows(indptr, j, dx, w, coef, source, fluid, solid, dirichlet, g
                     if term:
                         v = (((velocity[b, 0] - velocity[a, 0]) - dt * g0) * m[a, 0]
                              + ((velocity[b, 1] - velocity[a, 1]) - dt * g1) * m[a, 1])
-                        if approach:
+                        d = m[a, 0] * dx[s, 0] + m[a, 1] * dx[s, 1]
+                        if mode == 1:
                             v = min(v, 0.0)
-                        nv += (w[s] / sv) * v * (m[a, 0] * dx[s, 0] + m[a, 1] * dx[s, 1])
+                        elif mode == 2:
+                            v = min(v + max(d - clearance, 0.0) / dt, 0.0)
+                        nv += (w[s] / sv) * v * d
                 else:
                     out[s] = 0.0
             rhs = scale * density * acc

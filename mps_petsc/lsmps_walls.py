@@ -86,7 +86,14 @@ the surge's nose, fluid coming down onto the floor, the floor
 rows carry −4.8 … +10 kPa beside a layer whose ρ g h is 0.6–1.6 kPa; the floor's first
 fluid row is slowed to rest and pushed back (−0.47 m/s at t = 0.25 s against 2.6 m/s above
 it) and the front rides over it. ``none`` with ``scheme.wall_divergence: normal`` keeps
-that row with the fluid above it.
+that row with the fluid above it. ``gap`` keeps of each v_j only what would close the
+fluid particle's gap to the wall, less l0/2 (GAP_CLEARANCE), within the step,
+v_j → min(v_j + max(m·(x_j − x_w) − l0/2, 0)/Δt, 0): 0 at rest and wherever the fluid
+can still slow down before the wall. Measured (the same 6 mm support-rule run with
+``gap``, docs/results/dam_break_band.md): the floor row is freed and overtakes the fluid
+above it (3.11 against 2.45 m/s at 0.2 s, 5.12 against 2.71 at 0.246 s), the front runs
+ahead of the reference (+0.032) and the run blows up at 0.246 s, before the impact; at
+12 mm a particle passes the far wall at 0.324 s. Not in the preset.
 
 ``scheme.wall_velocity_support`` f (default 0, off, and 0 in the preset): the term's weights become
 w_wj / max(Σ_k w_wk, f n0). Adami's ω_j = w_wj / Σ_k w_wk extrapolates a pressure, and
@@ -214,7 +221,8 @@ def neumann_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, side: Fluid
 def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: np.ndarray,
                       dirichlet: np.ndarray, gravity: np.ndarray, density: float, scale: float,
                       dummies: bool = False, normal_velocity: str = "none", side: FluidSide | None = None,
-                      velocity: np.ndarray | None = None, dt: float = 0.0, support: float = 0.0):
+                      velocity: np.ndarray | None = None, dt: float = 0.0, support: float = 0.0,
+                      l0: float = 0.0):
     """Wall rows by extrapolation of the fluid's pressure (Adami, Hu & Adams, J. Comput.
     Phys. 231 (2012) 7057, eq. 27, with the wall at rest: a_w = 0):
 
@@ -248,7 +256,16 @@ def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: 
                                   _f64(coef), _f64(source), kind == FLUID, solid,
                                   np.ascontiguousarray(dirichlet[:n_own], dtype=np.bool_), g[0], g[1],
                                   float(density), float(scale), bool(dummies), term, _f64(m), u, float(dt),
-                                  normal_velocity == "approach", float(support))
+                                  NORMAL_VELOCITY_MODES.get(normal_velocity, 0), float(support),
+                                  GAP_CLEARANCE * float(l0))
+
+
+# scheme.wall_normal_velocity's modes as the compiled pass numbers them
+NORMAL_VELOCITY_MODES = {"full": 0, "approach": 1, "gap": 2}
+# ``gap``: the distance from a wall particle, in l0, that the fluid is held off. Wall
+# particles sit on the wall's line and the first fluid row one spacing from it; fluid
+# nearer than half a spacing is in the wall's half of that gap.
+GAP_CLEARANCE = 0.5
 
 
 def _f64(a) -> np.ndarray:

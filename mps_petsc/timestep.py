@@ -477,7 +477,7 @@ def _assemble(sim, st: StepState, ppe_pairs: Pairs):
                                                        2.0 * ops.DIM / ref.lam, sim.scheme.dummy_pressure,
                                                        sim.scheme.wall_normal_velocity, st.wall_side,
                                                        ps["velocity"], sim.dt,
-                                                       sim.scheme.wall_velocity_support * ref.n0)
+                                                       sim.scheme.wall_velocity_support * ref.n0, ref.l0)
     elif sim.scheme.wall_condition == "neumann":  # wall rows: ∂P/∂m through the least-squares fit
         lap, source, _ = lsmps_walls.neumann_rows(ppe_pairs, lap, source, st.take("wall_side"), ps["velocity"],
                                                   ps["dirichlet"], ref, sim.physics.density, sim.dt)

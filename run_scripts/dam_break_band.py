@@ -19,7 +19,9 @@ Runs (``cases/dam_break.yaml``, to t = 0.6 s, one pressure probe, diagnostics ev
   ``rcondcfl_*`` with ``scheme.wall_velocity_support=0.25``; ``srcwall_*``: ``rcondcfl_*`` with
   ``scheme.wall_normal_velocity=none scheme.wall_divergence=normal`` (the wall's normal
   velocity in the source, not in the wall rows' pressure); ``srcwall07_*``: those with
-  ``scheme.collision.solid_distance=0.7``;
+  ``scheme.collision.solid_distance=0.7``; ``gapcfl_*``: ``supcfl_*`` with
+  ``scheme.wall_normal_velocity=gap`` (the wall term holds only the approach that would close
+  a fluid particle's gap to the wall within the step);
   1.5 mm to t = 0.4 s.
 
 The reference (/work/shared/reference/README.md): interFoam at a/96 cells, its front at the
@@ -107,7 +109,13 @@ for prefix, label, rule, spacings, seeds in (
         # runs (0.7 l0): srcwall_3 stopped on a particle through the back wall at 0.239 s
         ("srcwall07", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, wall velocity in the source, "
          "solid distance 0.7, Courant 0.15", [GAIN, RCOND, *WALL_SOURCE, "scheme.collision.solid_distance=0.7"],
-         (0.012, 0.006, 0.003), {})):
+         (0.012, 0.006, 0.003), {}),
+        # ... with the support rule's wall term reading only the approach speed that would close
+        # a fluid particle's gap to the wall (less l0/2) within the step (wall_normal_velocity:
+        # gap): the full term asks fluid 3 l0 from the floor to stop within one step
+        ("gapcfl", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, wall support 0.25, gap wall term, "
+         "Courant 0.15", [GAIN, RCOND, SUPPORT, "scheme.wall_normal_velocity=gap"], SPACINGS,
+         {0.012: (1, 2, 3), 0.006: (1, 2, 3), 0.003: (1, 2, 3), 0.0015: (1, 2)})):
     for l0 in spacings:
         common = [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *rule, *(["time.end=0.4"] if l0 < 0.002 else [])]
         RUNS[f"{prefix}_{l0 * 1e3:g}"] = (label, l0, common)

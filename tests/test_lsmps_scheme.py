@@ -204,6 +204,52 @@ def test_wall_velocity_support_weights_the_normal_velocity_term():
     assert abs(supported[0] - hydro_a) < 1e-2 * abs(plain[0] - hydro_a)
 
 
+def test_gap_wall_term_holds_only_fluid_that_would_close_its_gap():
+    """``scheme.wall_normal_velocity: gap``: a fluid neighbour's approach speed enters the
+    wall row only beyond what its gap to the wall less l0/2 allows within the step,
+    e_j = min(v_j + max(m·(x_j − x_w) − l0/2, 0)/Δt, 0). One wall particle on the floor
+    (m = +y) with three fluid neighbours, at heights 0.6, 1 and 2 l0 straight above and
+    beside it, all moving down at 5 m/s: at Δt = 1e-4 s and l0 = 1 mm the gaps allow
+    1, 5 and 15 m/s, so only the nearest is held, by its 4 m/s excess. At rest, and
+    where every gap allows the approach, the row is the hydrostatic one (``none``) to
+    the bit: the term adds exactly 0 there."""
+    from mps_petsc.lsmps_walls import GAP_CLEARANCE, FluidSide, extrapolated_rows
+    from mps_petsc.neighbours import Pairs
+    from mps_petsc.operators import Reference, weight
+    from mps_petsc.particles import FLUID, WALL
+
+    l0, rho, dt = 1e-3, 1000.0, 1e-4
+    ref = Reference.from_lattice(l0, 3.1)
+    g = np.array([0.0, -9.81])
+    dx = np.array([(0.0, 0.6 * l0), (-1.0 * l0, 1.0 * l0), (1.5 * l0, 2.0 * l0)])
+    r = np.hypot(dx[:, 0], dx[:, 1])
+    pairs = Pairs(np.zeros(3, int), np.arange(1, 4), dx, r, weight(r, ref.re), 1)
+    kind = np.array([WALL, FLUID, FLUID, FLUID])
+    side = FluidSide(np.array([True]), np.array([[0.0, 1.0]]), np.zeros((1, 2)))
+    coef, source, dirichlet = np.zeros(3), np.zeros(1), np.zeros(4, dtype=bool)
+
+    def row(mode, velocity):
+        return extrapolated_rows(pairs, coef, source, kind, dirichlet, g, rho, 1.0, False, mode, side,
+                                 velocity, dt, 0.0, l0)[1][0]
+
+    still = np.zeros((4, 2))
+    falling = still.copy()
+    falling[1:, 1] = -5.0
+    hydrostatic = row("none", still)
+    assert row("gap", still) == hydrostatic and row("gap", falling / 5.0) == hydrostatic  # 1 m/s: every gap allows it
+    omega = pairs.w / pairs.w.sum()
+    d = dx[:, 1]
+    v = -5.0 - dt * g[1]  # (u*_j − u_w − Δt g)·m
+    excess = np.minimum(v + np.maximum(d - GAP_CLEARANCE * l0, 0.0) / dt, 0.0)
+    assert excess[0] < 0 and excess[1] == 0 and excess[2] == 0
+    # s_w = ρ Σ ω g·dx + (ρ/Δt) Σ ω e m·dx; round-off of three-term sums
+    assert row("gap", falling) == pytest.approx(hydrostatic + rho / dt * (omega * excess * d).sum(), rel=1e-12)
+    # the full term holds all three by their whole 5 m/s: |e_j| <= |v_j|, strictly for the two further ones
+    full = row("full", falling)
+    assert full == pytest.approx(hydrostatic + rho / dt * (omega * v * d).sum(), rel=1e-12)
+    assert abs(row("gap", falling) - hydrostatic) < abs(full - hydrostatic)
+
+
 def test_nonsymmetric_ppe_solves_a_manufactured_problem():
     """A 24×24 lattice perturbed by ±0.2 l0, r_e = 3.1 l0, least-squares rows; the
     outer three rings Dirichlet (P = 0, columns eliminated). P_exact = x² + y² − c
