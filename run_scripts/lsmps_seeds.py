@@ -2,7 +2,7 @@
 front, over jittered starts: one setting against another, the same starts for both
 (docs/results/solvers.md, "The least-squares PPE's BoomerAMG").
 
-    python run_scripts/lsmps_seeds.py --run OUTDIR [L0_MM [END [SEEDS]]]   # runs (1 rank, one at a time), then the table
+    python run_scripts/lsmps_seeds.py --run OUTDIR [L0_MM [END [SEEDS]]]   # runs (1 rank, one at a time; those already there kept), then the table
     python run_scripts/lsmps_seeds.py OUTDIR                              # the table from runs already there
     (env SETTINGS=P_max0,agg_nl1: the settings run, by the first word of their names; default all)
 
@@ -36,6 +36,18 @@ SETTINGS = {  # name: overrides and flags beside the preset
     # BoomerAMG's set-up is 70 % of the preset's solve in a developed flow (2 mm, t = 0.124 s,
     # docs/results/performance.md); aggressive coarsening on the first level cuts it about 3x
     "agg_nl1 (aggressive coarsening on the first level)": ["-ppe_pc_hypre_boomeramg_agg_nl", "1"],
+    # ext+i interpolation reads each row's neighbours' neighbours, a cost that grows as the
+    # square of the rows' width (27 entries here): multipass interpolation reads one ring;
+    # one forward sweep down and one backward up is half the symmetric sweeps' work
+    "multipass (multipass interpolation, forward SOR down, backward up)": [
+        "-ppe_pc_hypre_boomeramg_interp_type", "multipass",
+        "-ppe_pc_hypre_boomeramg_relax_type_down", "SOR/Jacobi",
+        "-ppe_pc_hypre_boomeramg_relax_type_up", "backward-SOR/Jacobi"],
+    # ext+i-cc: ext+i that reaches a neighbour's neighbours only where two F points share no C point
+    "cc (ext+i-cc interpolation)": ["-ppe_pc_hypre_boomeramg_interp_type", "ext+i-cc"],
+    "sor (forward SOR down, backward up; ext+i kept)": [
+        "-ppe_pc_hypre_boomeramg_relax_type_down", "SOR/Jacobi",
+        "-ppe_pc_hypre_boomeramg_relax_type_up", "backward-SOR/Jacobi"],
 }
 
 
@@ -53,6 +65,8 @@ def run_all(outdir: str, l0_mm: float, end: float, seeds: int) -> None:
     for seed in range(1, seeds + 1):  # alternate the settings, so that load hits both alike
         for setting, extra in _chosen().items():
             d = os.path.join(outdir, f"{_name(setting)}_seed{seed}")
+            if os.path.exists(os.path.join(d, "run.json")):
+                continue  # run already (more seeds added to a folder run before)
             cmd = [sys.executable, "-m", "mps_petsc", "cases/dam_break.yaml", "scheme.preset=lsmps",
                    f"particles.spacing={l0}", f"time.dt={dt}", "time.cfl=null", f"time.end={end}",
                    "particles.jitter=1e-6", f"particles.seed={seed}", "output.every=0.05", f"output.dir={d}", *extra]
