@@ -81,12 +81,31 @@ def default_options(symmetric: bool = True) -> dict[str, object]:
     matrix, solved on 1 rank), 8 in either with HMIS + ext+i; whole steps
     (run_scripts/bench.sh, 5 steps, 1 / 2 ranks) 16.9 / 14.4 s → 15.2 / 8.83 s at 1.06e6
     and 1.40 / 0.761 → 1.36 / 0.767 s at 1e5. The symmetric (original) PPE keeps the
-    defaults: there HMIS and PMIS cost more per step on 1 and 2 ranks."""
+    defaults: there HMIS and PMIS cost more per step on 1 and 2 ranks.
+
+    Its interpolation is multipass, with one forward hybrid SOR/Jacobi sweep down and one
+    backward sweep up (LEAST_SQUARES_BOOMERAMG): ext+i reads each row's neighbours'
+    neighbours, about 750 entries for the least-squares rows' 28, and was most of the
+    set-up, which was most of the solve. Measured (docs/results/solvers.md, "Cheaper
+    BoomerAMG set-ups"): set-up + solve of the 1e5 dam break's first PPE 718 → 426 ms
+    (1 rank; 923 → 394 on 2), of a developed 2 mm one 220 → 88 ms; whole steps from rest
+    at 1e5 about 30 % faster on 1 and 2 ranks; in the dam break at 6 mm the same front
+    error over four starts (0.0459 ± 0.0163 against 0.0457 ± 0.0164) in 15 % less wall
+    time. Which 3 mm starts survive the far wall's impact changes with it, as with any
+    change at round-off level (the ext+i set-up at rtol 1e-10 turns a survivor into a
+    stop at 0.263 s and a stop into a survivor)."""
     pc = "hypre" if PETSc.Sys.hasExternalPackage("hypre") else "gamg"
     options = {"ksp_type": "cg" if symmetric else "gmres", "pc_type": pc, "ksp_rtol": 1.0e-8}
     if not symmetric and pc == "hypre":
-        options.update(pc_hypre_boomeramg_coarsen_type="HMIS", pc_hypre_boomeramg_interp_type="ext+i")
+        options.update(LEAST_SQUARES_BOOMERAMG)
     return options
+
+
+# BoomerAMG for the non-symmetric (least-squares) PPE: see default_options
+LEAST_SQUARES_BOOMERAMG = {"pc_hypre_boomeramg_coarsen_type": "HMIS",
+                           "pc_hypre_boomeramg_interp_type": "multipass",
+                           "pc_hypre_boomeramg_relax_type_down": "SOR/Jacobi",
+                           "pc_hypre_boomeramg_relax_type_up": "backward-SOR/Jacobi"}
 
 
 def _as_option(value) -> str | None:
@@ -214,7 +233,7 @@ class PressureSolver:
             ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
         if not singular and ksp.getType() in RIGHT_PRECONDITIONED and not opts.hasName(self.prefix + "ksp_pc_side"):
             # GMRES's default (left preconditioning) tests the preconditioned residual,
-            # and with HMIS + ext+i BoomerAMG on the least-squares PPE that says little
+            # and with HMIS + ext+i BoomerAMG (the default then) on the least-squares PPE that says little
             # about ||b − Ax||. Measured (the dam break with the lsmps preset, 6 mm,
             # Δt = 5e-4 s, steps 1-600, -ppe_ksp_monitor_true_residual): at rtol 1e-8 six
             # solves stopped with a true residual above 1e-7 of ||b||, one at 1.6e-2
