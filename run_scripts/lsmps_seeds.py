@@ -30,22 +30,28 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(__file__))
 from lsmps_dam_break import front_against_reference, reference_front  # noqa: E402
 
+# The preset's BoomerAMG before 25 December 2026 (HMIS + ext+i, unbounded, symmetric sweeps),
+# which the settings below but multipass (its BoomerAMG since, mps_petsc.ppe) were measured against
+EXT_I = ["-ppe_pc_hypre_boomeramg_interp_type", "ext+i",
+         "-ppe_pc_hypre_boomeramg_relax_type_down", "symmetric-SOR/Jacobi",
+         "-ppe_pc_hypre_boomeramg_relax_type_up", "symmetric-SOR/Jacobi"]
 SETTINGS = {  # name: overrides and flags beside the preset
-    "P_max0 (the preset's BoomerAMG)": [],
-    "P_max4 (interpolation bounded to 4 entries a row)": ["-ppe_pc_hypre_boomeramg_P_max", "4"],
+    "P_max0 (HMIS + ext+i, symmetric sweeps: the preset's BoomerAMG before 25 December 2026)": EXT_I,
+    "P_max4 (interpolation bounded to 4 entries a row)": [*EXT_I, "-ppe_pc_hypre_boomeramg_P_max", "4"],
     # BoomerAMG's set-up is 70 % of the preset's solve in a developed flow (2 mm, t = 0.124 s,
     # docs/results/performance.md); aggressive coarsening on the first level cuts it about 3x
-    "agg_nl1 (aggressive coarsening on the first level)": ["-ppe_pc_hypre_boomeramg_agg_nl", "1"],
+    "agg_nl1 (aggressive coarsening on the first level)": [*EXT_I, "-ppe_pc_hypre_boomeramg_agg_nl", "1"],
     # ext+i interpolation reads each row's neighbours' neighbours, a cost that grows as the
     # square of the rows' width (27 entries here): multipass interpolation reads one ring;
     # one forward sweep down and one backward up is half the symmetric sweeps' work
-    "multipass (multipass interpolation, forward SOR down, backward up)": [
+    "multipass (multipass interpolation, forward SOR down, backward up: the preset's since)": [
         "-ppe_pc_hypre_boomeramg_interp_type", "multipass",
         "-ppe_pc_hypre_boomeramg_relax_type_down", "SOR/Jacobi",
         "-ppe_pc_hypre_boomeramg_relax_type_up", "backward-SOR/Jacobi"],
     # ext+i-cc: ext+i that reaches a neighbour's neighbours only where two F points share no C point
-    "cc (ext+i-cc interpolation)": ["-ppe_pc_hypre_boomeramg_interp_type", "ext+i-cc"],
+    "cc (ext+i-cc interpolation)": ["-ppe_pc_hypre_boomeramg_interp_type", "ext+i-cc", *EXT_I[2:]],
     "sor (forward SOR down, backward up; ext+i kept)": [
+        "-ppe_pc_hypre_boomeramg_interp_type", "ext+i",
         "-ppe_pc_hypre_boomeramg_relax_type_down", "SOR/Jacobi",
         "-ppe_pc_hypre_boomeramg_relax_type_up", "backward-SOR/Jacobi"],
 }
