@@ -374,7 +374,8 @@ def extrapolated_rows(indptr, j, dx, w, coef, source, fluid, solid, dirichlet, g
     """The wall rows of lsmps_walls.extrapolated_rows in one pass (formulas there):
     returns (coef, source, rows), new arrays. ``term``: the normal-velocity term on
     (m (n, 2) the unit normals; ``mode`` 0 full, 1 approach: only v_j < 0 kept, 2 gap:
-    min(v_j + max(m·(x_j − x_w) − ``clearance``, 0)/Δt, 0); its weights
+    min(v_j + max(m·(x_j − x_w) − ``clearance``, 0)/Δt, 0), 3 near: v_j only where
+    m·(x_j − x_w) ≤ ``clearance``; its weights
     w_wj / max(Σ_k w_wk, ``support``))."""
     n = indptr.shape[0] - 1
     out = coef.copy()
@@ -406,6 +407,8 @@ def extrapolated_rows(indptr, j, dx, w, coef, source, fluid, solid, dirichlet, g
                             v = min(v, 0.0)
                         elif mode == 2:
                             v = min(v + max(d - clearance, 0.0) / dt, 0.0)
+                        elif mode == 3 and d > clearance:
+                            v = 0.0
                         nv += (w[s] / sv) * v * d
                 else:
                     out[s] = 0.0

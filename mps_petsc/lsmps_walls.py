@@ -93,7 +93,12 @@ can still slow down before the wall. Measured (the same 6 mm support-rule run wi
 ``gap``, docs/results/dam_break_band.md): the floor row is freed and overtakes the fluid
 above it (3.11 against 2.45 m/s at 0.2 s, 5.12 against 2.71 at 0.246 s), the front runs
 ahead of the reference (+0.032) and the run blows up at 0.246 s, before the impact; at
-12 mm a particle passes the far wall at 0.324 s. Not in the preset.
+12 mm a particle passes the far wall at 0.324 s. Not in the preset. ``near`` keeps the
+``full`` v_j of the fluid neighbours within 1.5 l0 of the wall particle (NEAR_REACH: the
+first fluid row) and none above: the support rule with it runs the 12 and 6 mm dam breaks
+through the impact to 0.6 s, its floor row slowed less than with ``full`` (6 mm, 1.79 against
+2.42 m/s above at 0.2 s, 1.03 against 2.80 at 0.3 s; ``full``: 0.57 / 2.31, −0.47 / 2.77),
+docs/results/dam_break_band.md. Not in the preset (measured on one start each).
 
 ``scheme.wall_velocity_support`` f (default 0, off, and 0 in the preset): the term's weights become
 w_wj / max(Σ_k w_wk, f n0). Adami's ω_j = w_wj / Σ_k w_wk extrapolates a pressure, and
@@ -257,15 +262,19 @@ def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: 
                                   np.ascontiguousarray(dirichlet[:n_own], dtype=np.bool_), g[0], g[1],
                                   float(density), float(scale), bool(dummies), term, _f64(m), u, float(dt),
                                   NORMAL_VELOCITY_MODES.get(normal_velocity, 0), float(support),
-                                  GAP_CLEARANCE * float(l0))
+                                  (NEAR_REACH if normal_velocity == "near" else GAP_CLEARANCE) * float(l0))
 
 
 # scheme.wall_normal_velocity's modes as the compiled pass numbers them
-NORMAL_VELOCITY_MODES = {"full": 0, "approach": 1, "gap": 2}
+NORMAL_VELOCITY_MODES = {"full": 0, "approach": 1, "gap": 2, "near": 3}
 # ``gap``: the distance from a wall particle, in l0, that the fluid is held off. Wall
 # particles sit on the wall's line and the first fluid row one spacing from it; fluid
 # nearer than half a spacing is in the wall's half of that gap.
 GAP_CLEARANCE = 0.5
+# ``near``: the height above a wall particle, in l0, within which a fluid neighbour's normal
+# velocity enters its row: the first fluid row (one spacing up, 1.5 keeps a row displaced by
+# half a spacing), not the rows above it
+NEAR_REACH = 1.5
 
 
 def _f64(a) -> np.ndarray:

@@ -63,7 +63,7 @@ class Scheme:
     dummy_pressure: bool = False  # dummies carry the wall rows' pressure too (lsmps_walls; lsmps preset)
     surface_gradient: str = "fit"  # fit | first_order: ∇P in the free-surface band (timestep._gradient)
     surface_gradient_rcond: float = 0.0  # first_order: no gradient where rcond₁(M1) is below this; 0: off
-    wall_normal_velocity: str = "none"  # none | approach | full | gap: the extrapolated wall rows' u·n term (lsmps_walls)
+    wall_normal_velocity: str = "none"  # none | approach | full | gap | near: the extrapolated wall rows' u·n term (lsmps_walls)
     wall_velocity_support: float = 0.0  # f: that term's weights w_wj / max(Σ_k w_wk, f n0); 0: w_wj / Σ_k w_wk
     wall_divergence: str = "fluid_mean"  # fluid_mean | normal: the wall rows' velocity in ∇·u* (lsmps_walls)
     row_sum_min: float = 0.0  # η of lsmps.positive_rows (PPE rows with Σc < η Σc_MPS take the MPS row); 0: off

@@ -111,8 +111,9 @@ def scheme_keys() -> dict:
         "surface_gradient_rcond": Leaf("float", 0.0, non_negative),
         # none: P_w = Σ ω_j [P_j + ρ g·(x_w − x_j)]; approach / full: plus (ρ/Δt) v_j m·(x_w − x_j),
         # v_j = (u*_j − u_w − Δt g)·m, min(v_j, 0) for approach, for gap only the part that would
-        # close the gap to the wall less l0/2 within the step (extrapolated only; module lsmps_walls)
-        "wall_normal_velocity": Leaf("str", "none", choices=("none", "approach", "full", "gap")),
+        # close the gap to the wall less l0/2 within the step, for near the full v_j of the fluid
+        # within 1.5 l0 of the wall particle only (extrapolated only; module lsmps_walls)
+        "wall_normal_velocity": Leaf("str", "none", choices=("none", "approach", "full", "gap", "near")),
         # f: the normal-velocity term's weights are w_wj / max(Σ_k w_wk, f n0) instead of
         # w_wj / Σ_k w_wk, so a wall row that a few distant fluid particles reach holds them
         # with their share of a full support, not all of it (0: off; module lsmps_walls)
@@ -225,7 +226,7 @@ def check(case: dict, src: str) -> None:
                         f"not {s['wall_condition']}")
     if s["wall_velocity_support"] > 0 and s["wall_normal_velocity"] == "none":
         raise CaseError(src, "scheme.wall_velocity_support", "weights the wall rows' normal-velocity term; "
-                        "it needs scheme.wall_normal_velocity: approach, full or gap, not none")
+                        "it needs scheme.wall_normal_velocity: approach, full, gap or near, not none")
     if s["wall_divergence"] != "fluid_mean" and s["wall_condition"] == "ppe":
         raise CaseError(src, "scheme.wall_divergence", "needs scheme.wall_condition: extrapolated or neumann, "
                         "not ppe")

@@ -115,7 +115,11 @@ for prefix, label, rule, spacings, seeds in (
         # gap): the full term asks fluid 3 l0 from the floor to stop within one step
         ("gapcfl", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, wall support 0.25, gap wall term, "
          "Courant 0.15", [GAIN, RCOND, SUPPORT, "scheme.wall_normal_velocity=gap"], SPACINGS,
-         {0.012: (1, 2, 3), 0.006: (1, 2, 3), 0.003: (1, 2, 3), 0.0015: (1, 2)})):
+         {0.012: (1, 2, 3), 0.006: (1, 2, 3), 0.003: (1, 2, 3), 0.0015: (1, 2)}),
+        # ... with the full term for the first fluid row over the wall only (within 1.5 l0 of the
+        # wall particle: wall_normal_velocity: near), the rows above it read no more
+        ("nearcfl", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, wall support 0.25, first-row wall term, "
+         "Courant 0.15", [GAIN, RCOND, SUPPORT, "scheme.wall_normal_velocity=near"], SPACINGS, {})):
     for l0 in spacings:
         common = [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *rule, *(["time.end=0.4"] if l0 < 0.002 else [])]
         RUNS[f"{prefix}_{l0 * 1e3:g}"] = (label, l0, common)

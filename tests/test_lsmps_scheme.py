@@ -205,7 +205,7 @@ def test_wall_velocity_support_weights_the_normal_velocity_term():
 
 
 def test_gap_wall_term_holds_only_fluid_that_would_close_its_gap():
-    """``scheme.wall_normal_velocity: gap``: a fluid neighbour's approach speed enters the
+    """``scheme.wall_normal_velocity: gap`` (and ``near``, below): a fluid neighbour's approach speed enters the
     wall row only beyond what its gap to the wall less l0/2 allows within the step,
     e_j = min(v_j + max(m·(x_j − x_w) − l0/2, 0)/Δt, 0). One wall particle on the floor
     (m = +y) with three fluid neighbours, at heights 0.6, 1 and 2 l0 straight above and
@@ -213,7 +213,7 @@ def test_gap_wall_term_holds_only_fluid_that_would_close_its_gap():
     1, 5 and 15 m/s, so only the nearest is held, by its 4 m/s excess. At rest, and
     where every gap allows the approach, the row is the hydrostatic one (``none``) to
     the bit: the term adds exactly 0 there."""
-    from mps_petsc.lsmps_walls import GAP_CLEARANCE, FluidSide, extrapolated_rows
+    from mps_petsc.lsmps_walls import GAP_CLEARANCE, NEAR_REACH, FluidSide, extrapolated_rows
     from mps_petsc.neighbours import Pairs
     from mps_petsc.operators import Reference, weight
     from mps_petsc.particles import FLUID, WALL
@@ -248,6 +248,13 @@ def test_gap_wall_term_holds_only_fluid_that_would_close_its_gap():
     full = row("full", falling)
     assert full == pytest.approx(hydrostatic + rho / dt * (omega * v * d).sum(), rel=1e-12)
     assert abs(row("gap", falling) - hydrostatic) < abs(full - hydrostatic)
+    # ``near``: the full v_j of the neighbours within NEAR_REACH l0 of the wall (0.6 and 1 l0), none above
+    near = (d <= NEAR_REACH * l0) * v
+    assert near[0] == v and near[1] == v and near[2] == 0
+    assert row("near", falling) == pytest.approx(hydrostatic + rho / dt * (omega * near * d).sum(), rel=1e-12)
+    predicted = still.copy()
+    predicted[1:] = dt * g  # u* of fluid at rest: the prediction's Δt g, which v_j takes out
+    assert row("near", predicted) == pytest.approx(hydrostatic, rel=1e-12)
 
 
 def test_nonsymmetric_ppe_solves_a_manufactured_problem():
