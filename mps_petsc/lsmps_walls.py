@@ -95,10 +95,11 @@ above it (3.11 against 2.45 m/s at 0.2 s, 5.12 against 2.71 at 0.246 s), the fro
 ahead of the reference (+0.032) and the run blows up at 0.246 s, before the impact; at
 12 mm a particle passes the far wall at 0.324 s. Not in the preset. ``near`` keeps the
 ``full`` v_j of the fluid neighbours within 1.5 l0 of the wall particle (NEAR_REACH: the
-first fluid row) and none above: the support rule with it runs the 12 and 6 mm dam breaks
-through the impact to 0.6 s, its floor row slowed less than with ``full`` (6 mm, 1.79 against
-2.42 m/s above at 0.2 s, 1.03 against 2.80 at 0.3 s; ``full``: 0.57 / 2.31, −0.47 / 2.77),
-docs/results/dam_break_band.md. Not in the preset (measured on one start each).
+first fluid row) and none above: the support rule with it runs all six 12 and 6 mm dam-break
+starts through the impact to 0.6 s (and 3 mm to 0.35 s), its floor row slowed less than with
+``full`` (6 mm, 1.79 against 2.42 m/s above at 0.2 s, 1.03 against 2.80 at 0.3 s; ``full``:
+0.57 / 2.31, −0.47 / 2.77), its front nearer the reference's band at 12 and 6 mm but not
+converging (docs/results/dam_break_band.md). Not in the preset.
 
 ``scheme.wall_velocity_support`` f (default 0, off, and 0 in the preset): the term's weights become
 w_wj / max(Σ_k w_wk, f n0). Adami's ω_j = w_wj / Σ_k w_wk extrapolates a pressure, and
