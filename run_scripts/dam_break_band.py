@@ -120,7 +120,7 @@ for prefix, label, rule, spacings, seeds in (
         # wall particle: wall_normal_velocity: near), the rows above it read no more
         ("nearcfl", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, wall support 0.25, first-row wall term, "
          "Courant 0.15", [GAIN, RCOND, SUPPORT, "scheme.wall_normal_velocity=near"], SPACINGS,
-         {0.012: (1, 2), 0.006: (1, 2)})):
+         {0.012: (1, 2), 0.006: (1, 2), 0.003: (1, 2)})):
     for l0 in spacings:
         common = [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *rule, *(["time.end=0.4"] if l0 < 0.002 else [])]
         RUNS[f"{prefix}_{l0 * 1e3:g}"] = (label, l0, common)
