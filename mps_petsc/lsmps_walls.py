@@ -263,7 +263,7 @@ def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: 
                                   np.ascontiguousarray(dirichlet[:n_own], dtype=np.bool_), g[0], g[1],
                                   float(density), float(scale), bool(dummies), term, _f64(m), u, float(dt),
                                   NORMAL_VELOCITY_MODES.get(normal_velocity, 0), float(support),
-                                  (NEAR_REACH if normal_velocity == "near" else GAP_CLEARANCE) * float(l0))
+                                  MODE_DISTANCE.get(normal_velocity, 0.0) * float(l0))
 
 
 # scheme.wall_normal_velocity's modes as the compiled pass numbers them
@@ -276,6 +276,8 @@ GAP_CLEARANCE = 0.5
 # velocity enters its row: the first fluid row (one spacing up, 1.5 keeps a row displaced by
 # half a spacing), not the rows above it
 NEAR_REACH = 1.5
+# the distance (in l0) each mode reads, as the compiled pass's ``clearance``
+MODE_DISTANCE = {"gap": GAP_CLEARANCE, "near": NEAR_REACH}
 
 
 def _f64(a) -> np.ndarray:

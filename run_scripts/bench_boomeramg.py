@@ -65,7 +65,9 @@ def main(argv=None) -> None:
     a = p.parse_intermixed_args(argv)
     A, b = _load(a.matrix, PETSc.Mat), _load(a.rhs, PETSc.Vec)
     base = dict(BASE, **({"ksp_type": "cg"} if a.symmetric else NONSYMMETRIC))
-    settings = [dict(w.split("=", 1) for w in s.split()) for s in a.settings]
+    # each setting's full option set, built once
+    settings = [dict(base, **{f"pc_hypre_boomeramg_{name}": v for name, v in (w.split("=", 1) for w in s.split())})
+                for s in a.settings]
     rank0 = A.getComm().getRank() == 0
     n = A.getSize()[0]
     width = A.getInfo()["nz_used"] / n  # collective (a global sum): every rank asks
@@ -73,24 +75,22 @@ def main(argv=None) -> None:
         print(f"{a.matrix}: {n} rows, {width:.1f} entries a row, {A.getComm().getSize()} rank(s)")
     times = [[] for _ in settings]
     outcome = [None] * len(settings)
+    solution = [None] * len(settings)  # the last repetition's, for --error
     for r in range(a.repeat):
-        for k, s in enumerate(settings):
-            options = dict(base, **{f"pc_hypre_boomeramg_{name}": v for name, v in s.items()})
-            (setup, solve, its, reason), _ = _solve(A, b, f"s{r}_{k}_", options)
+        for k, options in enumerate(settings):
+            (setup, solve, its, reason), solution[k] = _solve(A, b, f"s{r}_{k}_", options)
             times[k].append((setup, solve))
             outcome[k] = (its, reason)
     ref = None
     if a.error:
         _, ref = _solve(A, b, "ref_", dict(base, ksp_rtol="1e-13"))
-    for k, s in enumerate(settings):
+    for k in range(len(settings)):
         t = 1e3 * np.array(times[k])
         line = (f"{' '.join(a.settings[k].split()) or 'baseline':70s} set-up {np.median(t[:, 0]):7.1f}  "
                 f"solve {np.median(t[:, 1]):7.1f}  total {np.median(t.sum(axis=1)):7.1f} ms  "
                 f"iterations {outcome[k][0]}  reason {outcome[k][1]}")
         if ref is not None:
-            options = dict(base, **{f"pc_hypre_boomeramg_{name}": v for name, v in s.items()})
-            _, x = _solve(A, b, f"e_{k}_", options)
-            err = x.copy()
+            err = solution[k].copy()
             err.axpy(-1.0, ref)
             e = np.abs(err.getArray())
             scale = ref.norm(PETSc.NormType.INFINITY)
