@@ -81,6 +81,18 @@ def csr_offsets(i: np.ndarray, n_own: int) -> np.ndarray:
     return indptr
 
 
+def row_offsets(pairs: Pairs) -> np.ndarray:
+    """:func:`csr_offsets` of ``pairs``, kept on the pair list while its ``i`` is the
+    array counted. Why: the fit, the row bound and the two wall passes each asked for
+    them, four passes of 4.5 ms over the same 2.8e6 pairs a step at 1e5 particles."""
+    cached = getattr(pairs, "_row_offsets", None)
+    if cached is not None and cached[0] is pairs.i and cached[1] == pairs.n_own:
+        return cached[2]
+    indptr = csr_offsets(pairs.i, pairs.n_own)
+    pairs._row_offsets = (pairs.i, pairs.n_own, indptr)
+    return indptr
+
+
 class LeastSquares:
     """The LSMPS fit of every owned particle of ``pairs``.
 
@@ -93,8 +105,8 @@ class LeastSquares:
 
     What is kept is per particle, M_i⁻¹ (module lsmps_kernels): ``coef`` and
     ``laplacian`` are computed when asked (a new array each time), and the operators
-    recompute each pair's coefficient from the pair list's geometry as they go, the
-    same numbers bit for bit. Why: 200 bytes a particle instead of 48 a pair, and the
+    sum the fit's moment vector from the pair list's geometry as they go (the rows'
+    results to round-off; module lsmps_kernels). Why: 200 bytes a particle instead of 48 a pair, and the
     fit lives through the PPE solve, while the pairs' geometry is dropped
     (mps_petsc.timestep), and serves the pressure gradient after it (fit_for).
     The fit holds its pair list weakly: the pair list holds the fit (fit_for's
@@ -112,7 +124,7 @@ class LeastSquares:
         self.radius = RADIUS_RATIO * self.l0 if radius is None else float(radius)
         self.rcond_min, self.min_neighbours = float(rcond_min), int(min_neighbours)
         self.fallback_laplacian = fallback_laplacian
-        self.indptr = csr_offsets(pairs.i, pairs.n_own)
+        self.indptr = row_offsets(pairs)
         dx, r = self._geometry(pairs)
         self.inverse, self.status, self.rcond, self.count, self._first, self.geometry = kern.lsmps_moments(
             self.indptr, dx, r, self.radius, self.l0, self.rcond_min, self.min_neighbours)
@@ -167,11 +179,15 @@ class LeastSquares:
 
     def _apply_fit(self, cols, phi: np.ndarray, select=None) -> np.ndarray:
         """(n_own, nf, len(cols)): derivatives ``cols`` of each column of ``phi``
-        (n_local, nf), the fit's coefficients recomputed pair by pair (one pass)."""
+        (n_local, nf), one pass over the pairs per two columns (the kernel keeps two
+        fields' moment vectors in registers)."""
         p = self.pairs
         dx, r = self._geometry(p)
-        return kern.lsmps_apply(self.indptr, p.j, dx, r, self.radius, self.l0, self.inverse, self.order,
-                                np.asarray(cols, dtype=np.int64), phi, _select(select))
+        cols, sel = np.asarray(cols, dtype=np.int64), _select(select)
+        parts = [kern.lsmps_apply(self.indptr, p.j, dx, r, self.radius, self.l0, self.inverse, self.order,
+                                  cols, np.ascontiguousarray(phi[:, k:k + 2]), sel)
+                 for k in range(0, phi.shape[1], 2)]
+        return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
 
     def gradient(self, phi: np.ndarray, select=None) -> np.ndarray:
         """(∂x φ, ∂y φ) per owned i, (n_own, 2)."""
@@ -338,7 +354,7 @@ def positive_rows(pairs: Pairs, lap: np.ndarray, ref, eta: float, kappa: float =
 
     Returns the rows, and with ``return_replaced`` also which owned particles' rows were
     replaced (n_own,) (diagnostics.ppe_rows)."""
-    out, replaced = kern.positive_rows(csr_offsets(pairs.i, pairs.n_own), np.ascontiguousarray(lap, dtype=np.float64),
+    out, replaced = kern.positive_rows(row_offsets(pairs), np.ascontiguousarray(lap, dtype=np.float64),
                                        np.ascontiguousarray(pairs.w, dtype=np.float64), mps_laplacian_scale(ref),
                                        float(eta), float(kappa))
     return (out, replaced) if return_replaced else out
@@ -367,6 +383,7 @@ laplacian.symmetric = False  # for the PPE: these rows do not make a symmetric m
 # The pair list's reach (r_e / l0) these entries need; callers that try every registry
 # entry at a shorter r_e (tests/test_operators.py, run_scripts/operator_checks.py) skip them.
 gradient.min_radius_ratio = laplacian.min_radius_ratio = RADIUS_RATIO
+gradient.reads_minimum = False  # phi_min unused: the step does not form φ̂ for it (timestep._pressure_minimum)
 
 
 def divergence(pairs: Pairs, u: np.ndarray, ref) -> np.ndarray:

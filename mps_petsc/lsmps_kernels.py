@@ -9,14 +9,17 @@ The fit is kept per particle, not per pair: :func:`lsmps_moments` accumulates ea
 number (1-norm) and keeps M_i⁻¹ (n × 25 numbers) and the inverse of its 2 × 2 block
 by the determinant (the first-order rows, 3 numbers). The coefficient of a pair,
 c_ij = σ_k w_ij (M_i⁻¹ p(s_ij))_k (formulas in :mod:`mps_petsc.lsmps`), is then
-recomputed where it is used (:func:`_pair_coef`, ten to twenty-five multiply-adds),
-by the same operations in the same order as when the rows were stored, so the
-results are the same bit for bit. Why: the stored rows were an (m, 5) array, 40 bytes
-a pair (about 1.1 kB a particle at 27 pairs), written once and read by each operator;
-the per-particle inverse is 200 bytes a particle and lets the fit outlive the pair
-list's geometry while the PPE is solved (mps_petsc.timestep drops dx, r, w then).
-Measured, dam break at 1e5 particles, 1 rank: the fit 0.20 s a call, three calls a
-step, against 0.07 s for the moments alone.
+recomputed where a row is wanted (:func:`lsmps_rows`, :func:`lsmps_laplacian`); the
+operators applied to a field (:func:`lsmps_apply`) form no coefficient at all but the
+fit's own moment vector b_i = Σ_j w_ij p(s_ij)(φ_j − φ_i) and M_i⁻¹ b_i, the same linear
+map summed in another order: equal to the rows' results to round-off, not bit for
+bit. Why: the stored rows were an (m, 5) array, 40 bytes a pair (about 1.1 kB a
+particle at 27 pairs), written once and read by each operator; the per-particle
+inverse is 200 bytes a particle and lets the fit outlive the pair list's geometry
+while the PPE is solved (mps_petsc.timestep drops dx, r, w then). Measured, dam
+break at 1e5 particles, 1 rank: the fit 0.20 s a call, three calls a step, against
+0.07 s for the moments alone (then); the moment-vector form made the three calls
+53–68 → 10–13 ms each (`python run_scripts/bench_lsmps_kernels.py`).
 
 The wall rows of :mod:`mps_petsc.lsmps_walls` (the fluid side of each wall particle,
 the extrapolated rows with the normal-velocity term) and the PPE rows' sum bound
@@ -26,8 +29,9 @@ forms made a dozen temporaries of the pair list's length, (m, 2) gathers among t
 
 Every sum runs over the pairs of a row in order, as the numpy forms' compiled
 reductions (mps_petsc.kernels.sum_rows) did, and pairs whose term is a zero are
-skipped, which leaves a sum started at +0 unchanged: the results are those of the
-numpy forms bit for bit (checked in tests/test_lsmps.py).
+skipped, which leaves a sum started at +0 unchanged: the wall rows, the row bound and
+the first-order gradient are those of the numpy forms bit for bit (checked in
+tests/test_lsmps.py).
 
 ``cache=True`` as in :mod:`mps_petsc.kernels`.
 """
@@ -40,10 +44,11 @@ FULL, FIRST_ORDER, NO_FIT = 0, 1, 2  # status of a particle's fit
 
 
 @njit(cache=True)
-def _cholesky_inverse(m, n, inv):
-    """Inverse of the symmetric n × n matrix m[:n, :n] by Cholesky (into inv[:n, :n]).
+def _cholesky_inverse(m, n, inv, low, li):
+    """Inverse of the symmetric n × n matrix m[:n, :n] by Cholesky (into inv[:n, :n]),
+    ``low`` and ``li`` 5 × 5 scratch (the caller's: two allocations per particle were a
+    third of the fit's pass, 62 → 39 ms at 1e5 particles, measured).
     Returns False where a pivot is not positive (singular to working precision)."""
-    low = np.zeros((5, 5))
     for c in range(n):
         d = m[c, c]
         for k in range(c):
@@ -57,7 +62,6 @@ def _cholesky_inverse(m, n, inv):
                 v -= low[r, k] * low[c, k]
             low[r, c] = v / low[c, c]
     # L⁻¹ (lower triangular), then M⁻¹ = L⁻ᵀ L⁻¹
-    li = np.zeros((5, 5))
     for c in range(n):
         li[c, c] = 1.0 / low[c, c]
         for r in range(c + 1, n):
@@ -169,6 +173,7 @@ def lsmps_moments(indptr, dx, r, radius, rs, rcond_min, min_count):
     first = np.zeros((n, 3))
     mom = np.zeros((5, 5))
     inv = np.zeros((5, 5))
+    low, li = np.zeros((5, 5)), np.zeros((5, 5))  # the Cholesky factor's scratch
     t, c = 0.0, 1.0  # geometry_print, in the same pass
     for a in range(n):
         # the 15 distinct moments as scalars, each summed from +0 in pair order
@@ -199,12 +204,12 @@ def lsmps_moments(indptr, dx, r, radius, rs, rcond_min, min_count):
             d = 1.0 / det
             first[a, 0], first[a, 1], first[a, 2] = myy * d, -mxy * d, mxx * d
         order = 0
-        if nb >= min_count and _cholesky_inverse(mom, 5, inv):
+        if nb >= min_count and _cholesky_inverse(mom, 5, inv, low, li):
             rc = 1.0 / (_norm1(mom, 5) * _norm1(inv, 5))
             rcond[a] = rc
             if rc >= rcond_min:
                 order = 5
-        if order == 0 and nb >= 2 and _cholesky_inverse(mom, 2, inv):
+        if order == 0 and nb >= 2 and _cholesky_inverse(mom, 2, inv, low, li):
             if 1.0 / (_norm1(mom, 2) * _norm1(inv, 2)) >= rcond_min:
                 order = 2
         status[a] = FULL if order == 5 else (FIRST_ORDER if order == 2 else NO_FIT)
@@ -238,10 +243,14 @@ def lsmps_rows(indptr, dx, r, radius, rs, invs, order, cols):
 def lsmps_laplacian(indptr, dx, r, radius, rs, invs, order, fallback, fallback_w, fallback_scale):
     """The Laplacian row of every pair, c_xx + c_yy where the 5-term fit holds; where it
     does not, ``fallback[s]`` (an (m,) array) or, with ``fallback`` empty,
-    fallback_scale · fallback_w[s] (the MPS row k w_ij), or 0 with both empty."""
+    fallback_scale · fallback_w[s] (the MPS row k w_ij), or 0 with both empty.
+
+    c_xx + c_yy = w_ij ℓ_i · p(s_ij) with ℓ_i = (2/r_s²)(M_i⁻¹[2, :] + M_i⁻¹[4, :]) (M_i⁻¹
+    symmetric), formed once per particle: five multiply-adds a pair instead of ten
+    (the same numbers to round-off, not bit for bit, as the sum of the two rows)."""
     n = indptr.shape[0] - 1
     lap = np.zeros(dx.shape[0])
-    scale = _scale(rs)
+    k2 = 2.0 / (rs * rs)
     given, scaled = fallback.shape[0] > 0, fallback_w.shape[0] > 0
     for a in range(n):
         if order[a] != 5:
@@ -252,40 +261,68 @@ def lsmps_laplacian(indptr, dx, r, radius, rs, invs, order, fallback, fallback_w
                 for s in range(indptr[a], indptr[a + 1]):
                     lap[s] = fallback_scale * fallback_w[s]
             continue
-        inv = invs[a]
+        l0_ = k2 * (invs[a, 2, 0] + invs[a, 4, 0])
+        l1_ = k2 * (invs[a, 2, 1] + invs[a, 4, 1])
+        l2_ = k2 * (invs[a, 2, 2] + invs[a, 4, 2])
+        l3_ = k2 * (invs[a, 2, 3] + invs[a, 4, 3])
+        l4_ = k2 * (invs[a, 2, 4] + invs[a, 4, 4])
         for s in range(indptr[a], indptr[a + 1]):
             if r[s] < radius:
                 w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs)
-                lap[s] = (_pair_coef(inv, 5, scale, w, p0, p1, p2, p3, p4, 2)
-                          + _pair_coef(inv, 5, scale, w, p0, p1, p2, p3, p4, 4))
+                lap[s] = w * (l0_ * p0 + l1_ * p1 + l2_ * p2 + l3_ * p3 + l4_ * p4)
     return lap
 
 
 @njit(cache=True)
 def lsmps_apply(indptr, j, dx, r, radius, rs, invs, order, cols, phi, select):
     """out[a, f, c] = Σ_s c_cols[c](s) (φ[j_s, f] − φ[a, f]) for every owned a, field
-    column f of ``phi`` (n_local, nf) and derivative cols[c]; only the pairs where
-    ``select`` holds (empty: every pair). The coefficients as :func:`lsmps_rows`
-    would store them, one pass, nothing of the pair list's length allocated."""
+    column f of ``phi`` (n_local, nf ≤ 2) and derivative cols[c]; only the pairs where
+    ``select`` holds (empty: every pair).
+
+    As the fit itself, a = M_i⁻¹ b_i with b_i = Σ_s w_s p(s_s)(φ_j − φ_i): the moment
+    vector b_i summed over the pairs (five multiply-adds a pair and field), then
+    ∂_u φ_i = σ_u (M_i⁻¹ b_i)_u once per particle, the same linear map as the rows of
+    :func:`lsmps_rows` summed in another order (equal to round-off, not bit for bit).
+    Why: forming each pair's coefficient c_u(s) = σ_u w (M_i⁻¹ p)_u costs five
+    multiply-adds per pair and derivative; measured at 1e5 particles (2.9e6 pairs,
+    1 process), the gradient 53 → 10 ms, two fields' gradients 68 → 13 ms, the five
+    derivatives 87 → 10 ms. The accumulators are scalars (registers) for one or two
+    fields; :meth:`mps_petsc.lsmps.LeastSquares._apply_fit` splits wider ``phi``."""
     n = indptr.shape[0] - 1
     nf, nc = phi.shape[1], cols.shape[0]
+    two = nf == 2
     out = np.zeros((n, nf, nc))
     every = select.shape[0] == 0
     scale = _scale(rs)
-    cs = np.zeros(nc)
     for a in range(n):
-        if order[a] == 0:
+        o = order[a]
+        if o == 0:
             continue
-        inv, o = invs[a], order[a]
+        b0 = b1 = b2 = b3 = b4 = 0.0  # b_i of the first field
+        e0 = e1 = e2 = e3 = e4 = 0.0  # ... and of the second
+        fa = phi[a, 0]
+        ga = phi[a, 1] if two else 0.0
         for s in range(indptr[a], indptr[a + 1]):
             if r[s] < radius and (every or select[s]):
                 w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs)
-                for c in range(nc):
-                    cs[c] = _pair_coef(inv, o, scale, w, p0, p1, p2, p3, p4, cols[c])
-                for f in range(nf):
-                    d = phi[j[s], f] - phi[a, f]
-                    for c in range(nc):
-                        out[a, f, c] += cs[c] * d
+                js = j[s]
+                d = w * (phi[js, 0] - fa)
+                b0 += d * p0; b1 += d * p1; b2 += d * p2; b3 += d * p3; b4 += d * p4
+                if two:
+                    e = w * (phi[js, 1] - ga)
+                    e0 += e * p0; e1 += e * p1; e2 += e * p2; e3 += e * p3; e4 += e * p4
+        for f in range(nf):
+            bb = (b0, b1, b2, b3, b4) if f == 0 else (e0, e1, e2, e3, e4)
+            for c in range(nc):
+                u = cols[c]
+                if u >= o:  # a first-order fit has no second derivatives
+                    continue
+                if o == 5:
+                    v = (invs[a, u, 0] * bb[0] + invs[a, u, 1] * bb[1] + invs[a, u, 2] * bb[2]
+                         + invs[a, u, 3] * bb[3] + invs[a, u, 4] * bb[4])
+                else:
+                    v = invs[a, u, 0] * bb[0] + invs[a, u, 1] * bb[1]
+                out[a, f, c] = scale[u] * v
     return out
 
 

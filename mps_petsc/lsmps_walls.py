@@ -160,7 +160,7 @@ def fluid_side(pairs: Pairs, kind: np.ndarray, velocity: np.ndarray, dummies: bo
     solid = solid_rows(kind[:n_own], dummies)
     # Σ w, Σ w dx, Σ w u* over the fluid neighbours of the solid rows: one compiled pass
     # (lsmps_kernels; the numpy form gathered (m, 2) arrays per pair)
-    sw, m, wu = kern.fluid_side(lsmps.csr_offsets(pairs.i, n_own), pairs.j, _f64(pairs.dx), _f64(pairs.w),
+    sw, m, wu = kern.fluid_side(lsmps.row_offsets(pairs), pairs.j, _f64(pairs.dx), _f64(pairs.w),
                                 kind == FLUID, solid, _f64(velocity))
     norm = np.hypot(m[:, 0], m[:, 1])
     rows = solid & (sw > 0) & (norm > 0)
@@ -258,7 +258,7 @@ def extrapolated_rows(pairs: Pairs, coef: np.ndarray, source: np.ndarray, kind: 
     # One compiled pass (lsmps_kernels.extrapolated_rows): the numpy form of these rows and
     # of normal_velocity_term (kept below as the formula's reference) took 0.75 s a step at
     # 1e5 particles in (m,) and (m, 2) temporaries (measured, dam break, 1 rank).
-    return kern.extrapolated_rows(lsmps.csr_offsets(pairs.i, n_own), pairs.j, _f64(pairs.dx), _f64(pairs.w),
+    return kern.extrapolated_rows(lsmps.row_offsets(pairs), pairs.j, _f64(pairs.dx), _f64(pairs.w),
                                   _f64(coef), _f64(source), kind == FLUID, solid,
                                   np.ascontiguousarray(dirichlet[:n_own], dtype=np.bool_), g[0], g[1],
                                   float(density), float(scale), bool(dummies), term, _f64(m), u, float(dt),

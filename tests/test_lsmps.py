@@ -298,7 +298,10 @@ def test_fallback_rows(splash, ref):
     # the Laplacian of a fallback particle is the original MPS row over the same pairs
     fb = fit.status[pairs.i] != lsmps.FULL
     np.testing.assert_array_equal(fit.laplacian[fb], ops.laplacian_original(pairs, ref)[fb])
-    assert np.all(fit.laplacian[~fb] == (fit.coef[:, 2] + fit.coef[:, 4])[~fb])
+    # the rest keep their 5-term rows: c_xx + c_yy to round-off (≤ 32 eps of the terms, see
+    # test_operators_are_the_rows_applied_to_round_off; 1e-12 of the largest entry is above it)
+    np.testing.assert_allclose(fit.laplacian[~fb], (fit.coef[:, 2] + fit.coef[:, 4])[~fb],
+                               rtol=0, atol=1e-12 * np.abs(fit.laplacian).max())
 
 
 def test_threshold_decides(splash, ref):
@@ -331,6 +334,21 @@ def test_fit_is_cached_per_pair_list(lattice, ref):
     assert lsmps.fit_for(pairs, ref) is fit
     other = pairs_at(pos, ref.re)
     assert lsmps.fit_for(other, ref) is not fit
+
+
+def test_row_offsets_are_kept_while_the_rows_are_the_same(ref):
+    """lsmps.row_offsets: counted once per pair list, counted again for a narrowed one
+    (a new i), and the offsets are those of the rows in either case."""
+    pos, _ = square_lattice(10, L0, 0.1, 3)
+    pairs = pairs_at(pos, ref.re)
+    first = lsmps.row_offsets(pairs)
+    assert lsmps.row_offsets(pairs) is first
+    np.testing.assert_array_equal(first, np.concatenate([[0], np.cumsum(np.bincount(pairs.i, minlength=len(pos)))]))
+    keep = np.arange(len(pos)) % 2 == 0
+    narrowed = pairs.narrow(np.ones(len(pos), bool), keep)
+    again = lsmps.row_offsets(narrowed)
+    assert again is not first
+    np.testing.assert_array_equal(again, np.concatenate([[0], np.cumsum(np.bincount(narrowed.i, minlength=len(pos)))]))
 
 
 def test_fit_outlives_a_dropped_geometry_and_no_cycle_keeps_it(ref):
@@ -367,7 +385,8 @@ def test_fit_outlives_a_dropped_geometry_and_no_cycle_keeps_it(ref):
 def test_compiled_rows_are_the_numpy_forms_bit_for_bit(ref):
     """The first-order gradient and the row-sum bound computed pair by pair in
     lsmps_kernels give the numbers of their numpy forms exactly (same operations, same
-    order), on a lattice cut by a free edge (one-sided rows)."""
+    order), on a lattice cut by a free edge (one-sided rows); the Laplacian with a given
+    fallback row is the one with a scaled fallback."""
     pos, _ = square_lattice(12, L0, 0.2, 5)
     pairs = pairs_at(pos, ref.re)
     fit = lsmps.fit_for(pairs, ref)
@@ -382,9 +401,55 @@ def test_compiled_rows_are_the_numpy_forms_bit_for_bit(ref):
         low = pairs.sum_i(lap) < eta * pairs.sum_i(mps_row)
         assert np.array_equal(lsmps.positive_rows(pairs, lap, ref, eta), np.where(low[pairs.i], mps_row, lap))
     assert np.array_equal(lsmps.LeastSquares(pairs, L0, ref.re, fallback_laplacian=mps_row).laplacian, lap)
+
+
+def absolute_terms(fit, pairs, f, u):
+    """T_i = Σ_j Σ_k σ_u w_ij |M_i⁻¹[u, k]| |p_k(s_ij)| |f_j − f_i|: the sum of the absolute
+    values of every product that makes derivative u of f at i, in either form."""
+    s = pairs.dx / L0
+    w = np.where(pairs.r < fit.radius, (1.0 - pairs.r / fit.radius) ** 2, 0.0)
+    basis = np.stack([s[:, 0], s[:, 1], s[:, 0] ** 2, s[:, 0] * s[:, 1], s[:, 1] ** 2], axis=1)
+    sigma = (1 / L0, 1 / L0, 2 / L0**2, 1 / L0**2, 2 / L0**2)[u]
+    inner = (np.abs(fit.inverse[pairs.i, u, :]) * np.abs(basis)).sum(axis=1)
+    return pairs.sum_i(sigma * w * inner * np.abs(f[pairs.j] - f[pairs.i]))
+
+
+def test_operators_are_the_rows_applied_to_round_off(ref):
+    """The operators applied to a field (the fit's moment vector b_i = Σ_j w p (f_j − f_i),
+    then M_i⁻¹ b_i: lsmps_kernels.lsmps_apply) give what the rows c_ij applied to it
+    give (the same linear map summed in another order), and the Laplacian row, formed
+    from M_i⁻¹'s rows 2 and 4 added first, is c_xx + c_yy, on a lattice cut by a free edge.
+
+    Bound: each form is a sum of at most N + 8 rounded products and sums (N pairs
+    within r_ls, the five basis terms, σ, w), so each is within γ_{N+8} T_i of the exact
+    value, T_i the sum of the products' absolute values (:func:`absolute_terms`), and
+    the two within 2 (N + 8) eps T_i (Higham, Accuracy and Stability of Numerical
+    Algorithms, §3.1). A wrong term differs by O(T_i)."""
+    pos, _ = square_lattice(12, L0, 0.2, 5)
+    pairs = pairs_at(pos, ref.re)
+    fit = lsmps.fit_for(pairs, ref)
+    f = np.sin(pos[:, 0] / L0) + pos[:, 1] ** 2
     coef = fit.coef
-    assert np.array_equal(fit.apply(coef[:, :2], f), fit.gradient(f))
-    assert np.array_equal(fit.apply(coef[:, 0], pos[:, 0]) + fit.apply(coef[:, 1], pos[:, 1]), fit.divergence(pos))
+    bound = 2 * (fit.count + 8) * EPS
+    got, want = fit.gradient(f), fit.apply(coef[:, :2], f)
+    for u in (0, 1):
+        assert np.all(np.abs(got[:, u] - want[:, u]) <= bound * absolute_terms(fit, pairs, f, u))
+    got = fit.divergence(pos)
+    want = fit.apply(coef[:, 0], pos[:, 0]) + fit.apply(coef[:, 1], pos[:, 1])
+    tol = bound * (absolute_terms(fit, pairs, pos[:, 0], 0) + absolute_terms(fit, pairs, pos[:, 1], 1))
+    assert np.all(np.abs(got - want) <= tol)
+    derivs, rows = fit.derivatives(f), fit.apply(coef, f)
+    for u in range(5):
+        assert np.all(np.abs(derivs[:, u] - rows[:, u]) <= bound * absolute_terms(fit, pairs, f, u))
+    full = fit.status[pairs.i] == lsmps.FULL
+    lap_rows = coef[:, 2] + coef[:, 4]
+    # per pair, w Σ_k (a_k + b_k) p_k against w Σ a_k p_k + w Σ b_k p_k: ≤ 16 products and sums
+    scale = (2 / L0**2) * np.where(pairs.r < fit.radius, (1.0 - pairs.r / fit.radius) ** 2, 0.0)
+    s = pairs.dx / L0
+    basis = np.abs(np.stack([s[:, 0], s[:, 1], s[:, 0] ** 2, s[:, 0] * s[:, 1], s[:, 1] ** 2], axis=1))
+    terms = scale * ((np.abs(fit.inverse[pairs.i, 2, :]) + np.abs(fit.inverse[pairs.i, 4, :])) * basis).sum(axis=1)
+    assert np.all(np.abs(fit.laplacian - lap_rows)[full] <= 32 * EPS * terms[full])
+    assert np.abs(got).max() > 0.5 and np.abs(derivs).max() > 1.0  # the fields are not trivial there
 
 
 def test_row_gain_bound(ref):
