@@ -443,6 +443,19 @@ def sum_rows(i, values, n_own):
 
 
 @njit(cache=True)
+def pnd_rows(i, r, radius, n_own):
+    """Σ_j w(r_ij) per owned i with the weight of eq. 2.18 at its own radius,
+    w = radius/r − 1 for r < radius: the pnd at a radius shorter than the pair list's,
+    without the weights' array (bit for bit :func:`sum_rows` of those weights: pairs
+    beyond the radius add +0)."""
+    out = np.zeros(n_own)
+    for s in range(i.shape[0]):
+        if r[s] < radius:
+            out[i[s]] += radius / r[s] - 1.0
+    return out
+
+
+@njit(cache=True)
 def sum_rows_2(i, values, n_own):
     """Σ_j values_ij per owned i for (pairs, 2) values."""
     out = np.zeros((n_own, 2))

@@ -75,6 +75,13 @@ def pnd(pairs: Pairs) -> np.ndarray:
     return pairs.sum_i(pairs.w)
 
 
+def pnd_at(pairs: Pairs, radius: float) -> np.ndarray:
+    """n_i = Σ_j w(r_ij) (eq. 2.19) with the weight of eq. 2.18 at ``radius`` ≤ the pair
+    list's r_e: ``pairs.sum_i(weight(pairs.r, radius))`` in one compiled pass, the same
+    numbers (the free-surface test's own pnd, scheme.free_surface.radius)."""
+    return kernels.pnd_rows(pairs.i, np.ascontiguousarray(pairs.r, dtype=np.float64), float(radius), pairs.n_own)
+
+
 def pnd_rate(pairs: Pairs, u: np.ndarray, re: float) -> np.ndarray:
     """Dn/Dt (eqs. 2.27–2.29 with the cube the print dropped):
     Σ_j w′(r_ij) (r_ij⃗·u_ij)/r_ij = −Σ_j (r_e/r_ij³)(r_ij⃗·u_ij)."""

@@ -307,7 +307,9 @@ def _pnd_at_rstar(sim, st: StepState, pairs_s: Pairs, info: StepInfo) -> Pairs:
         if sim.scheme.shifting is not None:  # ∇C over every pair (dummies too), as n*
             st.grad_c = shifting.concentration_gradient(pairs_s, ref.n0, ps.n)
         sch = sim.scheme
-        if sch.surface_ratio is not None or sch.surface_centroid is not None:  # the surface tests' weights
+        if sch.surface_ratio is not None and sch.surface_centroid is None:  # the surface test's own pnd
+            st.n_surface = ops.pnd_at(pairs_s, sch.surface_ratio * ref.l0)  # all pairs, as n*; no weights kept
+        elif sch.surface_ratio is not None or sch.surface_centroid is not None:  # the surface tests' weights
             w_s = ops.weight(pairs_s.r, sch.surface_ratio * ref.l0) if sch.surface_ratio is not None else pairs_s.w
             if sch.surface_ratio is not None:  # the surface test's own pnd, all pairs as n*
                 st.n_surface = pairs_s.sum_i(w_s)
@@ -331,17 +333,17 @@ def _free_surface(sim, st: StepState, ppe_pairs: Pairs, info: StepInfo) -> None:
         if sch.row_sum_min > 0 or sch.row_gain_max > 0:  # too small a diagonal, too large a gain: the MPS row
             st.lap, replaced = lsmps.positive_rows(ppe_pairs, st.lap, ref, sch.row_sum_min, sch.row_gain_max,
                                                    return_replaced=True)
+        count = ppe_pairs.count_i()  # pressure-carrying neighbours
         if sch.symmetric_laplacian:
             isolated = ppe_pairs.sum_i(st.lap) <= 0.0
         else:  # least-squares rows may sum to ≤ 0 at one-sided (wall) fits: count partners
-            isolated = ppe_pairs.count_i() == 0
+            isolated = count == 0
         # Surface: n* < β n0 (eq. 2.25), or (fluid only) fewer pressure-carrying
         # neighbours than min_neighbours·N0. The second test catches small groups (splashes, particles
         # pushed into the dummy layers) whose pnd passes β n0 because they sit close to
         # each other or to dummies: such a group is a block of the PPE with zero row
         # sums and no Dirichlet row, which makes the matrix singular. Walls are left out:
         # a wall corner has few pressure-carrying neighbours but a full pnd.
-        count = ppe_pairs.count_i()
         n_test, n0_test = st.n_star, ref.n0
         if sch.surface_ratio is not None:  # n < β n0 at the radius free_surface.radius (lsmps preset: 2.1 l0)
             n_test, n0_test = st.take("n_surface"), _lattice_n0(sim, sch.surface_ratio)
@@ -508,10 +510,14 @@ def _pressure_minimum(sim, st: StepState, ppe_pairs: Pairs) -> None:
     for every owned PPE particle (ghosts hold their P until refreshed). Wall and body
     particles too, because CMPS as printed reads φ̂_j at j (a wall's φ̂ left at its own
     P would drop its share of the pair term). The consistent CMPS reads one φ̌ instead,
-    the minimum of P over every PPE particle of every rank, in every entry."""
+    the minimum of P over every PPE particle of every rank, in every entry. A gradient
+    that reads no φ̂ (``reads_minimum = False``: the least-squares one) is given P itself."""
     ps = sim.particles
     with phase("mps:correction"):
         p_all = ps["pressure"]
+        if not getattr(sim.scheme.gradient, "reads_minimum", True):  # the least-squares fit reads P alone
+            ps["pressure_min"] = p_all  # not read: the same array, not a pass over the pairs
+            return
         p_min = p_all.copy()
         p_min[: st.n_own] = ppe_pairs.min_i(p_all[ppe_pairs.j], p_all)
         if sim.scheme.global_pressure_minimum:

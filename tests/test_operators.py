@@ -96,6 +96,19 @@ def test_weight():
     assert 0.0 < ops.weight(np.array([re * (1 - 1e-12)]), re)[0] < 1e-11
 
 
+def test_pnd_at_a_shorter_radius_is_the_sum_of_its_weights():
+    """ops.pnd_at (one compiled pass) gives pairs.sum_i(weight(r, R)) bit for bit, R below
+    the list's r_e (the free-surface test's own pnd), on a perturbed lattice."""
+    rng = np.random.default_rng(4)
+    g = np.stack(np.meshgrid(np.arange(12), np.arange(12)), -1).reshape(-1, 2) * L0
+    g = g + rng.uniform(-0.2, 0.2, g.shape) * L0
+    pairs = PairList(g, len(g), 3.2 * L0).at(g, 3.1 * L0)
+    for radius in (2.1 * L0, 3.1 * L0):
+        got = ops.pnd_at(pairs, radius)
+        assert np.array_equal(got, pairs.sum_i(ops.weight(pairs.r, radius)))
+    assert ops.pnd_at(pairs, 2.1 * L0).max() < ops.pnd_at(pairs, 3.1 * L0).max()  # the radius is used
+
+
 # --------------------------------------------------------------------------------------
 # 1. pnd and the reference constants
 # --------------------------------------------------------------------------------------
