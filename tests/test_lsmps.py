@@ -452,6 +452,20 @@ def test_operators_are_the_rows_applied_to_round_off(ref):
     assert np.abs(got).max() > 0.5 and np.abs(derivs).max() > 1.0  # the fields are not trivial there
 
 
+def test_fields_wider_than_two_go_two_columns_a_pass(ref):
+    """LeastSquares.gradients of a three-column field (the kernel keeps two fields' moment
+    vectors in registers; _apply_fit splits wider ones): each column's gradient is that
+    column's own, bit for bit (the same pass over the same pairs)."""
+    pos, _ = square_lattice(10, L0, 0.2, 6)
+    pairs = pairs_at(pos, ref.re)
+    fit = lsmps.fit_for(pairs, ref)
+    fields = np.stack([np.sin(pos[:, 0] / L0), pos[:, 1] ** 2, pos[:, 0] * pos[:, 1]], axis=1)
+    got = fit.gradients(fields)
+    assert got.shape == (len(pos), 3, 2)
+    for k in range(3):
+        assert np.array_equal(got[:, k, :], fit.gradient(fields[:, k]))
+
+
 def test_row_gain_bound(ref):
     """scheme.row_gain_max κ (lsmps.positive_rows): a row with Σ|c| > κ Σc takes the MPS
     row, every other row is kept. On a free block of lattice, regular and perturbed by
