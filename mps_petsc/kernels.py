@@ -125,21 +125,24 @@ def candidate_pairs(position, n_own, cutoff):
 @njit(cache=True)
 def pair_geometry(i, j, position, re):
     """(dx, r, w) of the given pairs at ``position``: dx = r_j − r_i, r = |dx| and the
-    weight w = r_e/r − 1 (thesis eq. 2.18). :func:`pairs_within` uses it too, so a
-    recomputation gives the same bits."""
+    weight w = r_e/r − 1 (thesis eq. 2.18). :func:`pairs_within` computes each pair by
+    the same :func:`_pair`, so a recomputation gives the same bits."""
     m = i.shape[0]
     pdx = np.empty((m, 2))
     pr = np.empty(m)
     pw = np.empty(m)
     for q in range(m):
-        a, k = i[q], j[q]
-        dx = position[k, 0] - position[a, 0]
-        dy = position[k, 1] - position[a, 1]
-        r = np.sqrt(dx * dx + dy * dy)
-        pdx[q, 0], pdx[q, 1] = dx, dy
-        pr[q] = r
-        pw[q] = re / r - 1.0
+        pdx[q, 0], pdx[q, 1], pr[q], pw[q] = _pair(position, i[q], j[q], re)
     return pdx, pr, pw
+
+
+@njit(cache=True, inline="always")
+def _pair(position, a, k, re):
+    """dx, dy, r and w = r_e/r − 1 of the pair (a, k): the one place they are computed."""
+    dx = position[k, 0] - position[a, 0]
+    dy = position[k, 1] - position[a, 1]
+    r = np.sqrt(dx * dx + dy * dy)
+    return dx, dy, r, re / r - 1.0
 
 
 @njit(cache=True)
@@ -161,15 +164,22 @@ def pairs_within(position, indptr, cand, re):
             kept = (d2 < re2) & (d2 > 0.0)  # branch-free, as in candidate_pairs
             keep[s] = kept
             m += kept
-    pi = np.empty(m + 1, INDEX)  # + 1: written one slot ahead
-    pj = np.empty(m + 1, INDEX)
+    # The kept pairs' rows and geometry in one more pass (a separate pair_geometry pass
+    # read i, j and gathered both positions again: 23-41 -> 19-24 ms at 1e5 particles and
+    # 3.1 l0, measured), each pair by _pair as pair_geometry does.
+    pi = np.empty(m, INDEX)
+    pj = np.empty(m, INDEX)
+    pdx = np.empty((m, 2))
+    pr = np.empty(m)
+    pw = np.empty(m)
     q = 0
     for i in range(n_own):
         for s in range(indptr[i], indptr[i + 1]):
-            pi[q], pj[q] = i, cand[s]
-            q += keep[s]
-    pi, pj = pi[:m], pj[:m]
-    pdx, pr, pw = pair_geometry(pi, pj, position, re)
+            if keep[s]:
+                k = cand[s]
+                pi[q], pj[q] = i, k
+                pdx[q, 0], pdx[q, 1], pr[q], pw[q] = _pair(position, i, k, re)
+                q += 1
     return pi, pj, pdx, pr, pw
 
 
