@@ -21,7 +21,8 @@ Runs (``cases/dam_break.yaml``, to t = 0.6 s, one pressure probe, diagnostics ev
   velocity in the source, not in the wall rows' pressure); ``srcwall07_*``: those with
   ``scheme.collision.solid_distance=0.7``; ``gapcfl_*``: ``supcfl_*`` with
   ``scheme.wall_normal_velocity=gap`` (the wall term holds only the approach that would close
-  a fluid particle's gap to the wall within the step);
+  a fluid particle's gap to the wall within the step); ``nearcfl_*``: with
+  ``scheme.wall_normal_velocity=near`` (the term for the first fluid row over the wall only);
   1.5 mm to t = 0.4 s.
 
 The reference (/work/shared/reference/README.md): interFoam at a/96 cells, its front at the
@@ -120,7 +121,7 @@ for prefix, label, rule, spacings, seeds in (
         # wall particle: wall_normal_velocity: near), the rows above it read no more
         ("nearcfl", "lsmps, cone test, row gain <= 2, surface rcond >= 1e-3, wall support 0.25, first-row wall term, "
          "Courant 0.15", [GAIN, RCOND, SUPPORT, "scheme.wall_normal_velocity=near"], SPACINGS,
-         {0.012: (1, 2), 0.006: (1, 2), 0.003: (1, 2)})):
+         {0.012: (1, 2), 0.006: (1, 2), 0.003: (1, 2), 0.0015: (1,)})):
     for l0 in spacings:
         common = [*CONE, f"time.dt={1e-3 * l0 / 0.012:g}", *rule, *(["time.end=0.4"] if l0 < 0.002 else [])]
         RUNS[f"{prefix}_{l0 * 1e3:g}"] = (label, l0, common)
