@@ -106,8 +106,8 @@ class LeastSquares:
     What is kept is per particle, M_i⁻¹ (module lsmps_kernels): ``coef`` and
     ``laplacian`` are computed when asked (a new array each time), and the operators
     sum the fit's moment vector from the pair list's geometry as they go (the rows'
-    results to round-off; module lsmps_kernels). Why: 200 bytes a particle instead of 48 a pair, and the
-    fit lives through the PPE solve, while the pairs' geometry is dropped
+    results to round-off; module lsmps_kernels). Why: 200 bytes a particle instead of
+    48 a pair, and the fit lives through the PPE solve, while the pairs' geometry is dropped
     (mps_petsc.timestep), and serves the pressure gradient after it (fit_for).
     The fit holds its pair list weakly: the pair list holds the fit (fit_for's
     cache), and a cycle between them would keep both, and every array of the pair
