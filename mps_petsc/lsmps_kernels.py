@@ -261,15 +261,16 @@ def lsmps_laplacian(indptr, dx, r, radius, rs, invs, order, fallback, fallback_w
                 for s in range(indptr[a], indptr[a + 1]):
                     lap[s] = fallback_scale * fallback_w[s]
             continue
-        l0_ = k2 * (invs[a, 2, 0] + invs[a, 4, 0])
-        l1_ = k2 * (invs[a, 2, 1] + invs[a, 4, 1])
-        l2_ = k2 * (invs[a, 2, 2] + invs[a, 4, 2])
-        l3_ = k2 * (invs[a, 2, 3] + invs[a, 4, 3])
-        l4_ = k2 * (invs[a, 2, 4] + invs[a, 4, 4])
+        # ℓ_i, the Laplacian's row of M_i⁻¹ (docstring)
+        ell0 = k2 * (invs[a, 2, 0] + invs[a, 4, 0])
+        ell1 = k2 * (invs[a, 2, 1] + invs[a, 4, 1])
+        ell2 = k2 * (invs[a, 2, 2] + invs[a, 4, 2])
+        ell3 = k2 * (invs[a, 2, 3] + invs[a, 4, 3])
+        ell4 = k2 * (invs[a, 2, 4] + invs[a, 4, 4])
         for s in range(indptr[a], indptr[a + 1]):
             if r[s] < radius:
                 w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs)
-                lap[s] = w * (l0_ * p0 + l1_ * p1 + l2_ * p2 + l3_ * p3 + l4_ * p4)
+                lap[s] = w * (ell0 * p0 + ell1 * p1 + ell2 * p2 + ell3 * p3 + ell4 * p4)
     return lap
 
 
