@@ -305,8 +305,9 @@ def first_order_rows(pairs: Pairs, l0: float, radius: float | None = None) -> np
     the 5-term fit is ill-conditioned). Used by ``scheme.surface_gradient: first_order``
     (mps_petsc.timestep: the pressure gradient in the band of a free surface)."""
     radius = RADIUS_RATIO * l0 if radius is None else float(radius)
-    w = np.where(pairs.r < radius, (1.0 - pairs.r / radius) ** 2, 0.0)
-    sx, sy = pairs.dx[:, 0] / l0, pairs.dx[:, 1] / l0
+    # the reciprocals as the compiled fit forms them (lsmps_kernels._weight_basis): the same numbers
+    w = np.where(pairs.r < radius, (1.0 - pairs.r * (1.0 / radius)) ** 2, 0.0)
+    sx, sy = pairs.dx[:, 0] * (1.0 / l0), pairs.dx[:, 1] * (1.0 / l0)
     mxx, mxy, myy = pairs.sum_i(w * sx * sx), pairs.sum_i(w * sx * sy), pairs.sum_i(w * sy * sy)
     det = mxx * myy - mxy * mxy
     ok = det > 1e-12 * np.maximum(mxx * myy, 1e-300)

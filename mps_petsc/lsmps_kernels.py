@@ -21,6 +21,15 @@ break at 1e5 particles, 1 rank: the fit 0.20 s a call, three calls a step, again
 0.07 s for the moments alone (then); the moment-vector form made the three calls
 53–68 → 10–13 ms each (`python run_scripts/bench_lsmps_kernels.py`).
 
+Each pass forms 1/r_ls and 1/r_s once and multiplies by them (:func:`_weight_basis`), and
+the fit's 5 × 5 inverse is written out on scalars (:func:`_cholesky_inverse5`): three
+divisions a pair, and a factorisation run through scratch arrays that every store might
+alias, were a quarter of the fit and two fifths of the Laplacian rows. Measured (the
+lattice of run_scripts/bench_lsmps_kernels.py, the old and new kernels alternated in one
+process, best of 20, 1 process, the other core busy): fit 44.1 → 33.5 ms, two fields'
+gradients 15.9 → 12.6, Laplacian rows 15.6 → 9.4. The numbers change at round-off
+(the reciprocal is rounded once more than the quotient).
+
 The wall rows of :mod:`mps_petsc.lsmps_walls` (the fluid side of each wall particle,
 the extrapolated rows with the normal-velocity term) and the PPE rows' sum bound
 (:func:`mps_petsc.lsmps.positive_rows`) are single passes here too: their numpy
@@ -43,12 +52,18 @@ from numba import njit
 FULL, FIRST_ORDER, NO_FIT = 0, 1, 2  # status of a particle's fit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cholesky_inverse(m, n, inv, low, li):
     """Inverse of the symmetric n × n matrix m[:n, :n] by Cholesky (into inv[:n, :n]),
     ``low`` and ``li`` 5 × 5 scratch (the caller's: two allocations per particle were a
     third of the fit's pass, 62 → 39 ms at 1e5 particles, measured).
-    Returns False where a pivot is not positive (singular to working precision)."""
+    Returns False where a pivot is not positive (singular to working precision).
+
+    Each pivot's reciprocal 1/L_cc is formed once, as L⁻¹'s diagonal, and multiplies
+    where the textbook form divides: 5 divisions in the chain of dependent operations
+    instead of 25. Inlined, so that n is a constant where the caller's is and the
+    loops unroll (measured with the reciprocal basis of :func:`_weight_basis`, module
+    docstring)."""
     for c in range(n):
         d = m[c, c]
         for k in range(c):
@@ -56,19 +71,19 @@ def _cholesky_inverse(m, n, inv, low, li):
         if not d > 0.0:
             return False
         low[c, c] = np.sqrt(d)
+        li[c, c] = 1.0 / low[c, c]
         for r in range(c + 1, n):
             v = m[r, c]
             for k in range(c):
                 v -= low[r, k] * low[c, k]
-            low[r, c] = v / low[c, c]
+            low[r, c] = v * li[c, c]
     # L⁻¹ (lower triangular), then M⁻¹ = L⁻ᵀ L⁻¹
     for c in range(n):
-        li[c, c] = 1.0 / low[c, c]
         for r in range(c + 1, n):
             v = 0.0
             for k in range(c, r):
                 v -= low[r, k] * li[k, c]
-            li[r, c] = v / low[r, r]
+            li[r, c] = v * li[r, r]
     for a in range(n):
         for b in range(a, n):
             v = 0.0
@@ -79,7 +94,80 @@ def _cholesky_inverse(m, n, inv, low, li):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _cholesky_inverse5(m00, m01, m02, m03, m04, m11, m12, m13, m14, m22, m23, m24, m33, m34, m44, inv):
+    """:func:`_cholesky_inverse` for n = 5 written out on scalars (the 15 distinct entries
+    m_uv, u ≤ v, of the symmetric matrix; M⁻¹ into inv[:5, :5]): the same operations in
+    the same order, so the same numbers bit for bit (tests/test_lsmps.py). Why: with
+    the factor in 5 × 5 scratch arrays every store may alias every load, and the
+    factorisation ran through memory; on scalars it stays in registers (the fit's pass
+    at 1e5 particles, measured in the module docstring). Generated, not typed: one
+    line per entry of L, L⁻¹ and M⁻¹."""
+    p = m00
+    if not p > 0.0:
+        return False
+    l00 = np.sqrt(p)
+    d0 = 1.0 / l00
+    l10 = m01 * d0
+    l20 = m02 * d0
+    l30 = m03 * d0
+    l40 = m04 * d0
+    p = m11 - l10 * l10
+    if not p > 0.0:
+        return False
+    l11 = np.sqrt(p)
+    d1 = 1.0 / l11
+    l21 = (m12 - l20 * l10) * d1
+    l31 = (m13 - l30 * l10) * d1
+    l41 = (m14 - l40 * l10) * d1
+    p = (m22 - l20 * l20) - l21 * l21
+    if not p > 0.0:
+        return False
+    l22 = np.sqrt(p)
+    d2 = 1.0 / l22
+    l32 = ((m23 - l30 * l20) - l31 * l21) * d2
+    l42 = ((m24 - l40 * l20) - l41 * l21) * d2
+    p = ((m33 - l30 * l30) - l31 * l31) - l32 * l32
+    if not p > 0.0:
+        return False
+    l33 = np.sqrt(p)
+    d3 = 1.0 / l33
+    l43 = (((m34 - l40 * l30) - l41 * l31) - l42 * l32) * d3
+    p = (((m44 - l40 * l40) - l41 * l41) - l42 * l42) - l43 * l43
+    if not p > 0.0:
+        return False
+    l44 = np.sqrt(p)
+    d4 = 1.0 / l44
+    k10 = (0.0 - l10 * d0) * d1
+    k20 = ((0.0 - l20 * d0) - l21 * k10) * d2
+    k30 = (((0.0 - l30 * d0) - l31 * k10) - l32 * k20) * d3
+    k40 = ((((0.0 - l40 * d0) - l41 * k10) - l42 * k20) - l43 * k30) * d4
+    k21 = (0.0 - l21 * d1) * d2
+    k31 = ((0.0 - l31 * d1) - l32 * k21) * d3
+    k41 = (((0.0 - l41 * d1) - l42 * k21) - l43 * k31) * d4
+    k32 = (0.0 - l32 * d2) * d3
+    k42 = ((0.0 - l42 * d2) - l43 * k32) * d4
+    k43 = (0.0 - l43 * d3) * d4
+    inv[0, 0] = (((((0.0 + d0 * d0) + k10 * k10) + k20 * k20) + k30 * k30) + k40 * k40)
+    inv[0, 1] = inv[1, 0] = ((((0.0 + k10 * d1) + k20 * k21) + k30 * k31) + k40 * k41)
+    inv[0, 2] = inv[2, 0] = (((0.0 + k20 * d2) + k30 * k32) + k40 * k42)
+    inv[0, 3] = inv[3, 0] = ((0.0 + k30 * d3) + k40 * k43)
+    inv[0, 4] = inv[4, 0] = (0.0 + k40 * d4)
+    inv[1, 1] = ((((0.0 + d1 * d1) + k21 * k21) + k31 * k31) + k41 * k41)
+    inv[1, 2] = inv[2, 1] = (((0.0 + k21 * d2) + k31 * k32) + k41 * k42)
+    inv[1, 3] = inv[3, 1] = ((0.0 + k31 * d3) + k41 * k43)
+    inv[1, 4] = inv[4, 1] = (0.0 + k41 * d4)
+    inv[2, 2] = (((0.0 + d2 * d2) + k32 * k32) + k42 * k42)
+    inv[2, 3] = inv[3, 2] = ((0.0 + k32 * d3) + k42 * k43)
+    inv[2, 4] = inv[4, 2] = (0.0 + k42 * d4)
+    inv[3, 3] = ((0.0 + d3 * d3) + k43 * k43)
+    inv[3, 4] = inv[4, 3] = (0.0 + k43 * d4)
+    inv[4, 4] = (0.0 + d4 * d4)
+    return True
+
+
+
+@njit(cache=True, inline="always")
 def _norm1(m, n):
     """1-norm (largest column sum of |m|) of the n × n block m[:n, :n]."""
     best = 0.0
@@ -92,12 +180,14 @@ def _norm1(m, n):
 
 
 @njit(cache=True, inline="always")
-def _weight_basis(dx0, dx1, r, radius, rs):
+def _weight_basis(dx0, dx1, r, inv_radius, inv_rs):
     """w = (1 − r/radius)² and p = (s_x, s_y, s_x², s_x s_y, s_y²) of one pair, s = dx/rs,
     as scalars (kept in registers: a length-5 scratch array written and read back per
-    pair cost a third of every pass, measured)."""
-    q = 1.0 - r / radius
-    sx, sy = dx0 / rs, dx1 / rs
+    pair cost a third of every pass, measured), from the reciprocals 1/radius and 1/rs
+    that the caller forms once: three divisions a pair were a fifth of the fit's pass
+    (measured, module docstring)."""
+    q = 1.0 - r * inv_radius
+    sx, sy = dx0 * inv_rs, dx1 * inv_rs
     return q * q, sx, sy, sx * sx, sx * sy, sy * sy
 
 
@@ -167,6 +257,7 @@ def lsmps_moments(indptr, dx, r, radius, rs, rcond_min, min_count):
     """
     n = indptr.shape[0] - 1
     invs = np.zeros((n, 5, 5))
+    inv_radius, inv_rs = 1.0 / radius, 1.0 / rs
     status = np.empty(n, np.int8)
     rcond = np.zeros(n)
     count = np.zeros(n, np.int64)
@@ -185,7 +276,7 @@ def lsmps_moments(indptr, dx, r, radius, rs, rcond_min, min_count):
             c = c + 1.0 if c < 61.0 else 1.0
             if r[s] < radius:
                 nb += 1
-                w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs)
+                w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], inv_radius, inv_rs)
                 a0, a1, a2, a3, a4 = w * p0, w * p1, w * p2, w * p3, w * p4  # (w p_u) p_v, as before
                 m00 += a0 * p0; m01 += a0 * p1; m02 += a0 * p2; m03 += a0 * p3; m04 += a0 * p4
                 m11 += a1 * p1; m12 += a1 * p2; m13 += a1 * p3; m14 += a1 * p4
@@ -204,7 +295,8 @@ def lsmps_moments(indptr, dx, r, radius, rs, rcond_min, min_count):
             d = 1.0 / det
             first[a, 0], first[a, 1], first[a, 2] = myy * d, -mxy * d, mxx * d
         order = 0
-        if nb >= min_count and _cholesky_inverse(mom, 5, inv, low, li):
+        if nb >= min_count and _cholesky_inverse5(m00, m01, m02, m03, m04, m11, m12, m13, m14, m22, m23, m24,
+                                                  m33, m34, m44, inv):
             rc = 1.0 / (_norm1(mom, 5) * _norm1(inv, 5))
             rcond[a] = rc
             if rc >= rcond_min:
@@ -226,6 +318,7 @@ def lsmps_rows(indptr, dx, r, radius, rs, invs, order, cols):
     ∂f_a ≈ Σ_s coef[s] (f_j − f_a); pairs at r ≥ ``radius`` get 0."""
     n = indptr.shape[0] - 1
     coef = np.zeros((dx.shape[0], cols.shape[0]))
+    inv_radius, inv_rs = 1.0 / radius, 1.0 / rs
     scale = _scale(rs)
     for a in range(n):
         if order[a] == 0:
@@ -233,7 +326,7 @@ def lsmps_rows(indptr, dx, r, radius, rs, invs, order, cols):
         inv, o = invs[a], order[a]  # one view per particle, not per pair
         for s in range(indptr[a], indptr[a + 1]):
             if r[s] < radius:
-                w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs)
+                w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], inv_radius, inv_rs)
                 for c in range(cols.shape[0]):
                     coef[s, c] = _pair_coef(inv, o, scale, w, p0, p1, p2, p3, p4, cols[c])
     return coef
@@ -250,6 +343,7 @@ def lsmps_laplacian(indptr, dx, r, radius, rs, invs, order, fallback, fallback_w
     (the same numbers to round-off, not bit for bit, as the sum of the two rows)."""
     n = indptr.shape[0] - 1
     lap = np.zeros(dx.shape[0])
+    inv_radius, inv_rs = 1.0 / radius, 1.0 / rs
     k2 = 2.0 / (rs * rs)
     given, scaled = fallback.shape[0] > 0, fallback_w.shape[0] > 0
     for a in range(n):
@@ -269,7 +363,7 @@ def lsmps_laplacian(indptr, dx, r, radius, rs, invs, order, fallback, fallback_w
         ell4 = k2 * (invs[a, 2, 4] + invs[a, 4, 4])
         for s in range(indptr[a], indptr[a + 1]):
             if r[s] < radius:
-                w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs)
+                w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], inv_radius, inv_rs)
                 lap[s] = w * (ell0 * p0 + ell1 * p1 + ell2 * p2 + ell3 * p3 + ell4 * p4)
     return lap
 
@@ -291,6 +385,7 @@ def lsmps_apply(indptr, j, dx, r, radius, rs, invs, order, cols, phi, select):
     fields; :meth:`mps_petsc.lsmps.LeastSquares._apply_fit` splits wider ``phi``."""
     n = indptr.shape[0] - 1
     nf, nc = phi.shape[1], cols.shape[0]
+    inv_radius, inv_rs = 1.0 / radius, 1.0 / rs
     two = nf == 2
     out = np.zeros((n, nf, nc))
     every = select.shape[0] == 0
@@ -305,7 +400,7 @@ def lsmps_apply(indptr, j, dx, r, radius, rs, invs, order, cols, phi, select):
         ga = phi[a, 1] if two else 0.0
         for s in range(indptr[a], indptr[a + 1]):
             if r[s] < radius and (every or select[s]):
-                w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], radius, rs)
+                w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], inv_radius, inv_rs)
                 js = j[s]
                 d = w * (phi[js, 0] - fa)
                 b0 += d * p0; b1 += d * p1; b2 += d * p2; b3 += d * p3; b4 += d * p4
@@ -334,15 +429,16 @@ def first_order_apply(indptr, j, dx, r, radius, rs, first, rows, phi):
     owned particles where ``rows`` holds (0 elsewhere); (n, 2)."""
     n = indptr.shape[0] - 1
     out = np.zeros((n, 2))
+    inv_radius, inv_rs = 1.0 / radius, 1.0 / rs  # as the fit's moments (_weight_basis)
     for a in range(n):
         if not rows[a]:
             continue
         fa, fb, fc = first[a, 0], first[a, 1], first[a, 2]
         for s in range(indptr[a], indptr[a + 1]):
             if r[s] < radius:
-                q = 1.0 - r[s] / radius
+                q = 1.0 - r[s] * inv_radius
                 w = q * q
-                sx, sy = dx[s, 0] / rs, dx[s, 1] / rs
+                sx, sy = dx[s, 0] * inv_rs, dx[s, 1] * inv_rs
                 d = phi[j[s]] - phi[a]
                 out[a, 0] += w * (fa * sx + fb * sy) / rs * d
                 out[a, 1] += w * (fb * sx + fc * sy) / rs * d

@@ -48,6 +48,14 @@ SETTINGS = {  # name: overrides and flags beside the preset
         "-ppe_pc_hypre_boomeramg_interp_type", "multipass",
         "-ppe_pc_hypre_boomeramg_relax_type_down", "SOR/Jacobi",
         "-ppe_pc_hypre_boomeramg_relax_type_up", "backward-SOR/Jacobi"],
+    # the preset's multipass set-up with its interpolation bounded to 4 entries a row: 330 -> 273 ms
+    # set-up + solve on the 1e5 dam break's first PPE, the same 15 iterations
+    # (run_scripts/bench_boomeramg.py, docs/results/performance.md); survival to be measured
+    "mpP4 (multipass as the preset's, interpolation bounded to 4 entries a row)": [
+        "-ppe_pc_hypre_boomeramg_interp_type", "multipass",
+        "-ppe_pc_hypre_boomeramg_relax_type_down", "SOR/Jacobi",
+        "-ppe_pc_hypre_boomeramg_relax_type_up", "backward-SOR/Jacobi",
+        "-ppe_pc_hypre_boomeramg_P_max", "4"],
     # ext+i-cc: ext+i that reaches a neighbour's neighbours only where two F points share no C point
     "cc (ext+i-cc interpolation)": ["-ppe_pc_hypre_boomeramg_interp_type", "ext+i-cc", *EXT_I[2:]],
     "sor (forward SOR down, backward up; ext+i kept)": [

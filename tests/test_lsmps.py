@@ -509,6 +509,38 @@ def test_first_order_rcond(ref):
     assert got == pytest.approx(want, rel=1e-12) and got < lsmps.RCOND_MIN
 
 
+def test_written_out_cholesky_is_the_loop_bit_for_bit():
+    """The fit's 5 × 5 inverse written out on scalars (lsmps_kernels._cholesky_inverse5)
+    gives the loop form's numbers exactly (the same operations in the same order), on
+    moment matrices of real fits and on random SPD matrices of condition up to 1e8, and
+    refuses the matrices the loop refuses (a non-positive pivot). Its product with M is
+    I to κ(M) · 1e-15 (backward-stable Cholesky, Higham §10.1)."""
+    from mps_petsc import lsmps_kernels as kern
+
+    rng = np.random.default_rng(SEED)
+    mats = []
+    for _ in range(200):
+        q, _ = np.linalg.qr(rng.normal(size=(5, 5)))
+        mats.append((q * np.logspace(0, rng.uniform(0, 8), 5)) @ q.T)
+    mats.append(np.ones((5, 5)))  # rank one: a zero pivot
+    mats.append(np.diag([1.0, 1.0, -1.0, 1.0, 1.0]))  # indefinite
+    pos, _ = square_lattice(8, L0, 0.25, SEED)
+    p = pairs_at(pos, 3.1 * L0)
+    s, w = p.dx / L0, (1.0 - p.r / (3.1 * L0)) ** 2
+    basis = np.stack([s[:, 0], s[:, 1], s[:, 0] ** 2, s[:, 0] * s[:, 1], s[:, 1] ** 2], axis=1)
+    mats += [np.einsum("p,pu,pv->uv", w[p.i == a], basis[p.i == a], basis[p.i == a]) for a in range(0, 64, 7)]
+    scratch = [np.zeros((5, 5)) for _ in range(3)]
+    for m in mats:
+        m = 0.5 * (m + m.T)
+        loop, unrolled = np.zeros((5, 5)), np.zeros((5, 5))
+        ok_loop = kern._cholesky_inverse(m.copy(), 5, loop, scratch[0], scratch[1])
+        ok = kern._cholesky_inverse5(*(m[u, v] for u in range(5) for v in range(u, 5)), unrolled)
+        assert ok == ok_loop
+        if ok:
+            assert np.array_equal(unrolled, loop)
+            assert np.abs(unrolled @ m - np.eye(5)).max() <= 1e-15 * 50 * np.linalg.cond(m)
+
+
 def test_select_shares_add_up(lattice, ref):
     """``select`` keeps the selected pairs' terms, M_i from all pairs: the shares of a
     partition sum to the full gradient (linearity: round-off of the sums, 1e-12 of it)."""
