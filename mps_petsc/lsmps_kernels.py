@@ -25,9 +25,9 @@ Each pass forms 1/r_ls and 1/r_s once and multiplies by them (:func:`_weight_bas
 the fit's 5 × 5 inverse is written out on scalars (:func:`_cholesky_inverse5`): three
 divisions a pair, and a factorisation run through scratch arrays that every store might
 alias, were a quarter of the fit and two fifths of the Laplacian rows. Measured (the
-lattice of run_scripts/bench_lsmps_kernels.py, the old and new kernels alternated in one
-process, best of 20, 1 process, the other core busy): fit 44.1 → 33.5 ms, two fields'
-gradients 15.9 → 12.6, Laplacian rows 15.6 → 9.4. The numbers change at round-off
+lattice of run_scripts/bench_lsmps_kernels.py, ``--against 19ec527``: the old and new
+kernels alternated in one process, best of 20, the other core busy): fit 45.2 → 33.4 ms,
+two fields' gradients 14.6 → 11.5, Laplacian rows 15.3 → 8.8. The numbers change at round-off
 (the reciprocal is rounded once more than the quotient).
 
 The wall rows of :mod:`mps_petsc.lsmps_walls` (the fluid side of each wall particle,

@@ -10,13 +10,23 @@ checkouts can be compared bit for bit (``--compare A.npz B.npz``).
 
     python run_scripts/bench_lsmps_kernels.py [--save FILE.npz]
     python run_scripts/bench_lsmps_kernels.py --compare A.npz B.npz
+    python run_scripts/bench_lsmps_kernels.py --against COMMIT [--rounds 20]
+
+``--against COMMIT``: mps_petsc/lsmps_kernels.py of COMMIT (``git show``, compiled
+without numba's cache) and of this checkout, called on the same arrays in turn in one
+process, best of ``--rounds`` of each: the fit's moments and inverse, two fields'
+gradients, the Laplacian rows. Both sides then share the machine's state at every
+instant, which two processes run one after the other do not (the machine's speed moves
+by tens of per cent within a minute).
 """
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
 import time
+import types
 
 import numpy as np
 
@@ -37,10 +47,51 @@ def best_ms(call):
     return 1e3 * min(times), out
 
 
+def kernels_of(commit: str) -> types.ModuleType:
+    """lsmps_kernels as of ``commit``, compiled afresh (numba's cache keys on the file)."""
+    src = subprocess.run(["git", "show", f"{commit}:mps_petsc/lsmps_kernels.py"], check=True,
+                         capture_output=True, text=True).stdout
+    mod = types.ModuleType(f"lsmps_kernels_{commit}")
+    sys.modules[mod.__name__] = mod
+    exec(compile(src.replace("cache=True", "cache=False"), f"{commit}:lsmps_kernels.py", "exec"), mod.__dict__)
+    return mod
+
+
+def against(commit: str, rounds: int, pairs, phi2) -> None:
+    """The kernels of ``commit`` and of this checkout alternated (module docstring)."""
+    from mps_petsc import lsmps_kernels
+
+    indptr = lsmps.row_offsets(pairs)
+    dx, r, re = np.ascontiguousarray(pairs.dx), np.ascontiguousarray(pairs.r), lsmps.RADIUS_RATIO * L0
+    cols, every = np.arange(2, dtype=np.int64), np.zeros(0, np.bool_)
+    sides = {}
+    for name, k in ((commit, kernels_of(commit)), ("this checkout", lsmps_kernels)):
+        inv, status = k.lsmps_moments(indptr, dx, r, re, L0, lsmps.RCOND_MIN, lsmps.MIN_NEIGHBOURS)[:2]
+        order = k.fit_order(status)
+        sides[name] = {
+            "fit": lambda k=k: k.lsmps_moments(indptr, dx, r, re, L0, lsmps.RCOND_MIN, lsmps.MIN_NEIGHBOURS),
+            "gradients_2": lambda k=k, inv=inv, order=order: k.lsmps_apply(indptr, pairs.j, dx, r, re, L0, inv,
+                                                                           order, cols, phi2, every),
+            "laplacian": lambda k=k, inv=inv, order=order: k.lsmps_laplacian(indptr, dx, r, re, L0, inv, order,
+                                                                             np.zeros(0), np.zeros(0), 0.0)}
+    best = {s: {p: np.inf for p in calls} for s, calls in sides.items()}
+    for _ in range(rounds):
+        for side, calls in sides.items():
+            for p, call in calls.items():
+                t0 = time.perf_counter()
+                call()
+                best[side][p] = min(best[side][p], time.perf_counter() - t0)
+    print(f"best of {rounds} alternated rounds (ms):")
+    for side, times in best.items():
+        print(f"  {side:16s} " + "  ".join(f"{p} {1e3 * t:6.1f}" for p, t in times.items()))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--save")
     ap.add_argument("--compare", nargs=2)
+    ap.add_argument("--against", metavar="COMMIT")
+    ap.add_argument("--rounds", type=int, default=20)
     args = ap.parse_args()
     if args.compare:
         a, b = (np.load(f) for f in args.compare)
@@ -53,6 +104,8 @@ def main() -> None:
     pairs = PairList(g, len(g), 1.05 * re).at(g, re)
     phi = np.ascontiguousarray(np.sin(50 * g[:, 0]) * np.cos(30 * g[:, 1]))
     u = np.ascontiguousarray(np.stack([phi, 2 * phi], axis=1))
+    if args.against:
+        return against(args.against, args.rounds, pairs, u)
     lsmps.LeastSquares(pairs, L0, fallback_laplacian=1.0).gradient(phi)  # compile / load the kernels
     print(f"{len(g)} particles, {len(pairs.i)} pairs, best of {REPEATS} (ms):")
     results = {}
