@@ -32,6 +32,7 @@ for r in $(seq 1 "$rounds"); do
 done
 echo "machine load after: $(cut -d' ' -f1-3 /proc/loadavg), $(date -u +%H:%M) UTC"
 .venv/bin/python - "$root" "$rounds" <<'EOF'
+import json
 import sys
 
 import numpy as np
@@ -40,9 +41,10 @@ root, rounds = sys.argv[1], int(sys.argv[2])
 
 
 def per_step(d):
-    """s a step over steps 2..N, and the particles (diagnostics.csv)."""
+    """s a step over steps 2..N (diagnostics.csv), and the particles (run.json, walls
+    and dummies included, as bench.sh counts them)."""
     a = np.genfromtxt(f"{d}/diagnostics.csv", delimiter=",", names=True)
-    return (a["wall_s"][-1] - a["wall_s"][1]) / (len(a) - 2), int(a["n_fluid"][-1])
+    return (a["wall_s"][-1] - a["wall_s"][1]) / (len(a) - 2), int(json.load(open(f"{d}/run.json"))["n_particles"])
 
 
 lsmps = [per_step(f"{root}/lsmps_{r}") for r in range(1, rounds + 1)]
@@ -53,7 +55,7 @@ for r, ((l, _), (o, _)) in enumerate(zip(lsmps, orig), 1):
     print(f"| {r} | {l:.3f} | {o:.3f} | {l / o:.2f} |")
 L, O = np.array([x for x, _ in lsmps]), np.array([x for x, _ in orig])
 print(f"\nmedian lsmps {np.median(L):.3f} s/step ({L.min():.3f}-{L.max():.3f}; {1e6 * np.median(L) / lsmps[0][1]:.2f} us "
-      f"per fluid particle-step), original {np.median(O):.3f} ({O.min():.3f}-{O.max():.3f}; "
+      f"per particle-step), original {np.median(O):.3f} ({O.min():.3f}-{O.max():.3f}; "
       f"{1e6 * np.median(O) / orig[0][1]:.2f} us); median of the rounds' ratios {np.median(L / O):.2f} "
       f"({(L / O).min():.2f}-{(L / O).max():.2f})")
 EOF
