@@ -60,10 +60,9 @@ def _cholesky_inverse(m, n, inv, low, li):
     Returns False where a pivot is not positive (singular to working precision).
 
     Each pivot's reciprocal 1/L_cc is formed once, as L⁻¹'s diagonal, and multiplies
-    where the textbook form divides: 5 divisions in the chain of dependent operations
-    instead of 25. Inlined, so that n is a constant where the caller's is and the
-    loops unroll (measured with the reciprocal basis of :func:`_weight_basis`, module
-    docstring)."""
+    where the textbook form divides (5 divisions instead of 25 at n = 5). The general
+    form: the fit takes it for the 2 × 2 fallback, and it is the reference that the
+    written-out 5 × 5 form (:func:`_cholesky_inverse5`) is tested against."""
     for c in range(n):
         d = m[c, c]
         for k in range(c):
@@ -101,8 +100,8 @@ def _cholesky_inverse5(m00, m01, m02, m03, m04, m11, m12, m13, m14, m22, m23, m2
     the same order, so the same numbers bit for bit (tests/test_lsmps.py). Why: with
     the factor in 5 × 5 scratch arrays every store may alias every load, and the
     factorisation ran through memory; on scalars it stays in registers (the fit's pass
-    at 1e5 particles, measured in the module docstring). Generated, not typed: one
-    line per entry of L, L⁻¹ and M⁻¹."""
+    at 1e5 particles, measured in the module docstring). One line per entry of L, L⁻¹
+    and M⁻¹; the sums start from +0 as the loop's do, which keeps the bits the same."""
     p = m00
     if not p > 0.0:
         return False
@@ -164,7 +163,6 @@ def _cholesky_inverse5(m00, m01, m02, m03, m04, m11, m12, m13, m14, m22, m23, m2
     inv[3, 4] = inv[4, 3] = (0.0 + k43 * d4)
     inv[4, 4] = (0.0 + d4 * d4)
     return True
-
 
 
 @njit(cache=True, inline="always")
