@@ -35,6 +35,9 @@ from lsmps_dam_break import front_against_reference, reference_front  # noqa: E4
 EXT_I = ["-ppe_pc_hypre_boomeramg_interp_type", "ext+i",
          "-ppe_pc_hypre_boomeramg_relax_type_down", "symmetric-SOR/Jacobi",
          "-ppe_pc_hypre_boomeramg_relax_type_up", "symmetric-SOR/Jacobi"]
+MULTIPASS = ["-ppe_pc_hypre_boomeramg_interp_type", "multipass",  # mps_petsc.ppe.LEAST_SQUARES_BOOMERAMG's
+             "-ppe_pc_hypre_boomeramg_relax_type_down", "SOR/Jacobi",
+             "-ppe_pc_hypre_boomeramg_relax_type_up", "backward-SOR/Jacobi"]
 SETTINGS = {  # name: overrides and flags beside the preset
     "P_max0 (HMIS + ext+i, symmetric sweeps: the preset's BoomerAMG before 25 December 2026)": EXT_I,
     "P_max4 (interpolation bounded to 4 entries a row)": [*EXT_I, "-ppe_pc_hypre_boomeramg_P_max", "4"],
@@ -44,18 +47,12 @@ SETTINGS = {  # name: overrides and flags beside the preset
     # ext+i interpolation reads each row's neighbours' neighbours, a cost that grows as the
     # square of the rows' width (27 entries here): multipass interpolation reads one ring;
     # one forward sweep down and one backward up is half the symmetric sweeps' work
-    "multipass (multipass interpolation, forward SOR down, backward up: the preset's since)": [
-        "-ppe_pc_hypre_boomeramg_interp_type", "multipass",
-        "-ppe_pc_hypre_boomeramg_relax_type_down", "SOR/Jacobi",
-        "-ppe_pc_hypre_boomeramg_relax_type_up", "backward-SOR/Jacobi"],
+    "multipass (multipass interpolation, forward SOR down, backward up: the preset's since)": MULTIPASS,
     # the preset's multipass set-up with its interpolation bounded to 4 entries a row: 330 -> 273 ms
-    # set-up + solve on the 1e5 dam break's first PPE, the same 15 iterations
-    # (run_scripts/bench_boomeramg.py, docs/results/performance.md); survival to be measured
+    # set-up + solve on the 1e5 dam break's first PPE, the same 15 iterations; over 16 starts it
+    # passed the impact 9 times against 6, at the same cost (docs/results/performance.md)
     "mpP4 (multipass as the preset's, interpolation bounded to 4 entries a row)": [
-        "-ppe_pc_hypre_boomeramg_interp_type", "multipass",
-        "-ppe_pc_hypre_boomeramg_relax_type_down", "SOR/Jacobi",
-        "-ppe_pc_hypre_boomeramg_relax_type_up", "backward-SOR/Jacobi",
-        "-ppe_pc_hypre_boomeramg_P_max", "4"],
+        *MULTIPASS, "-ppe_pc_hypre_boomeramg_P_max", "4"],
     # ext+i-cc: ext+i that reaches a neighbour's neighbours only where two F points share no C point
     "cc (ext+i-cc interpolation)": ["-ppe_pc_hypre_boomeramg_interp_type", "ext+i-cc", *EXT_I[2:]],
     "sor (forward SOR down, backward up; ext+i kept)": [
