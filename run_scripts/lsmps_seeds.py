@@ -35,7 +35,8 @@ from lsmps_dam_break import front_against_reference, reference_front  # noqa: E4
 EXT_I = ["-ppe_pc_hypre_boomeramg_interp_type", "ext+i",
          "-ppe_pc_hypre_boomeramg_relax_type_down", "symmetric-SOR/Jacobi",
          "-ppe_pc_hypre_boomeramg_relax_type_up", "symmetric-SOR/Jacobi"]
-MULTIPASS = ["-ppe_pc_hypre_boomeramg_interp_type", "multipass",  # mps_petsc.ppe.LEAST_SQUARES_BOOMERAMG's
+# the interpolation and sweeps of mps_petsc.ppe.LEAST_SQUARES_BOOMERAMG (its HMIS coarsening is the preset's anyway)
+MULTIPASS = ["-ppe_pc_hypre_boomeramg_interp_type", "multipass",
              "-ppe_pc_hypre_boomeramg_relax_type_down", "SOR/Jacobi",
              "-ppe_pc_hypre_boomeramg_relax_type_up", "backward-SOR/Jacobi"]
 SETTINGS = {  # name: overrides and flags beside the preset

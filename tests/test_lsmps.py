@@ -514,7 +514,8 @@ def test_written_out_cholesky_is_the_loop_bit_for_bit():
     gives the loop form's numbers exactly (the same operations in the same order), on
     moment matrices of real fits and on random SPD matrices of condition up to 1e8, and
     refuses the matrices the loop refuses (a non-positive pivot). Its product with M is
-    I to κ(M) · 1e-15 (backward-stable Cholesky, Higham §10.1)."""
+    I to 5e-14 κ(M), about 450 u κ(M) with u the unit round-off: a Cholesky inverse's
+    residual is a modest multiple of n u κ(M) (backward-stable Cholesky, Higham §10.1)."""
     from mps_petsc import lsmps_kernels as kern
 
     rng = np.random.default_rng(SEED)
@@ -529,7 +530,7 @@ def test_written_out_cholesky_is_the_loop_bit_for_bit():
     s, w = p.dx / L0, (1.0 - p.r / (3.1 * L0)) ** 2
     basis = np.stack([s[:, 0], s[:, 1], s[:, 0] ** 2, s[:, 0] * s[:, 1], s[:, 1] ** 2], axis=1)
     mats += [np.einsum("p,pu,pv->uv", w[p.i == a], basis[p.i == a], basis[p.i == a]) for a in range(0, 64, 7)]
-    scratch = [np.zeros((5, 5)) for _ in range(3)]
+    scratch = [np.zeros((5, 5)) for _ in range(2)]  # the loop form's L and L⁻¹
     for m in mats:
         m = 0.5 * (m + m.T)
         loop, unrolled = np.zeros((5, 5)), np.zeros((5, 5))
