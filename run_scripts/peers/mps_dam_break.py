@@ -1,11 +1,14 @@
 """One mps_petsc run of the benchmark's dam break, scored by the benchmark's front rule.
 
     .venv/bin/python run_scripts/peers/mps_dam_break.py OUTDIR --scheme {original,lsmps} --dx DX --ranks N [--end 0.35]
+        [--courant C]
 
 Runs ``cases/dam_break.yaml`` (the Martin & Moyce column, a = 0.216 m, tank 4a) with
 ``scheme.preset=<scheme>``, ``particles.spacing=DX``, Δt = 1e-3 s · DX / 0.012 m (the
 Courant number of the thesis's Δt at every spacing, fixed: time.cfl=null, as
-the benchmark was measured; the shipped case is adaptive since 2026-12-23), to ``--end`` with a snapshot every
+the benchmark was measured; the shipped case is adaptive since 2026-12-23; ``--courant C``
+makes Δt adaptive as the shipped case is, v_max Δt / l0 ≤ C under that cap: the shipped
+case's C is 0.15), to ``--end`` with a snapshot every
 0.005 s, on N ranks (``python -m mps_petsc.launch N`` gives the mpirun line; one rank runs
 without mpirun). The wall time ``wall_s``
 is the run's own clock (run.json: set-up, steps, output; the interpreter's start-up
@@ -41,6 +44,8 @@ def main(argv=None):
     p.add_argument("--dx", type=float, required=True)
     p.add_argument("--ranks", type=int, default=1)
     p.add_argument("--end", type=float, default=0.35)
+    p.add_argument("--courant", type=float, default=None,
+                   help="adaptive Δt at this Courant number (the shipped case: 0.15); default fixed Δt")
     # Anything else (case overrides key=value, PETSc flags -ppe_...) goes to the run as it is.
     a, extra = p.parse_known_args(argv)
     a.extra = extra
@@ -53,7 +58,8 @@ def main(argv=None):
         launch = subprocess.run([sys.executable, "-m", "mps_petsc.launch", str(a.ranks)], cwd=ROOT,
                                 capture_output=True, text=True, check=True).stdout.split()
     cmd = [*launch, sys.executable, "-m", "mps_petsc", "cases/dam_break.yaml", f"scheme.preset={a.scheme}",
-           f"particles.spacing={a.dx:g}", f"time.dt={dt:.6g}", "time.cfl=null", f"time.end={a.end:g}", "output.every=0.005",
+           f"particles.spacing={a.dx:g}", f"time.dt={dt:.6g}",
+           "time.cfl=null" if a.courant is None else f"time.cfl={a.courant:g}", f"time.end={a.end:g}", "output.every=0.005",
            "diagnostics.progress_seconds=60", f"output.dir={run_dir}", *a.extra]
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     t0 = time.perf_counter()
@@ -99,7 +105,7 @@ def main(argv=None):
         # PySPH's Solver.solve() is timed), and the whole command beside it.
         "wall_s": float(summary.get("wall_s", wall)), "process_wall_s": wall,
         "time_steps": steps, "status": status, "command": " ".join(cmd),
-        "settings": {"dt_s": dt, "preset": a.scheme, "extra": a.extra,
+        "settings": {"dt_s": dt, "courant": a.courant, "preset": a.scheme, "extra": a.extra,
                      "petsc_options": summary.get("petsc_options"), "ksp_iterations_mean": ksp_mean,
                      "peak_rss_mb": summary.get("peak_rss_mb")},
     }

@@ -13,6 +13,7 @@
 #   usage: run_scripts/peers/run.sh [OUT]        (default out/peers)
 #   env:   MPS_DX="0.012 0.006 0.003"  PYSPH_DX="0.012 0.006 0.003"  FOAM_N="24 48 96"
 #          KSP_DX=0.006  STEPS=5  STEP_SPACINGS="0.001 0.0003"
+#          MPS_CFL="" (fixed Δt ∝ dx, as first measured; 0.15: adaptive, as the shipped case)
 #          SKIP="" (any of: limit step mps pysph foam ksp)
 # Every run writes OUT/<group>/<run>/{result.json,front.csv}; a run that fails is recorded
 # with its status and the benchmark goes on.
@@ -57,7 +58,8 @@ if [[ $skip != *" mps "* ]]; then
     for dx in $mps_dx; do
       for np in 1 2; do
         log "mps_petsc $scheme dx=$dx ranks=$np"
-        $py run_scripts/peers/mps_dam_break.py "$out/mps_petsc/${scheme}_dx${dx}_np$np" --scheme "$scheme" --dx "$dx" --ranks "$np"
+        $py run_scripts/peers/mps_dam_break.py "$out/mps_petsc/${scheme}_dx${dx}_np$np" --scheme "$scheme" --dx "$dx" --ranks "$np" \
+          ${MPS_CFL:+--courant "$MPS_CFL"}
       done
     done
   done
