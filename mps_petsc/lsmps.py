@@ -305,14 +305,14 @@ def first_order_rows(pairs: Pairs, l0: float, radius: float | None = None) -> np
     the 5-term fit is ill-conditioned). Used by ``scheme.surface_gradient: first_order``
     (mps_petsc.timestep: the pressure gradient in the band of a free surface)."""
     radius = RADIUS_RATIO * l0 if radius is None else float(radius)
+    # M1_i from the fit's own moment pass (its sums are reassociated: lsmps_kernels.pair_moments),
+    # so that these rows are the compiled first-order gradient's bit for bit
+    dx, r = _contiguous(pairs.dx), _contiguous(pairs.r)
+    first = kern.first_order_inverse(kern.pair_moments(row_offsets(pairs), dx, r, radius, l0)[0])
     # the reciprocals as the compiled fit forms them (lsmps_kernels._weight_basis): the same numbers
-    w = np.where(pairs.r < radius, (1.0 - pairs.r * (1.0 / radius)) ** 2, 0.0)
-    sx, sy = pairs.dx[:, 0] * (1.0 / l0), pairs.dx[:, 1] * (1.0 / l0)
-    mxx, mxy, myy = pairs.sum_i(w * sx * sx), pairs.sum_i(w * sx * sy), pairs.sum_i(w * sy * sy)
-    det = mxx * myy - mxy * mxy
-    ok = det > 1e-12 * np.maximum(mxx * myy, 1e-300)
-    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    a, b, c = (myy * inv)[pairs.i], (-mxy * inv)[pairs.i], (mxx * inv)[pairs.i]
+    w = np.where(r < radius, (1.0 - r * (1.0 / radius)) ** 2, 0.0)
+    sx, sy = dx[:, 0] * (1.0 / l0), dx[:, 1] * (1.0 / l0)
+    a, b, c = first[pairs.i, 0], first[pairs.i, 1], first[pairs.i, 2]
     return np.stack([w * (a * sx + b * sy), w * (b * sx + c * sy)], axis=1) / l0
 
 

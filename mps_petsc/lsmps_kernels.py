@@ -238,60 +238,101 @@ def fit_order(status):
 
 
 @njit(cache=True)
+def pair_moments(indptr, dx, r, radius, rs):
+    """The moments of every particle's fit, one pass over a pair list grouped by i:
+    mom (n, 15), the distinct entries of M_i = Σ_j w_ij p(s_ij) p(s_ij)ᵀ (u ≤ v, row
+    by row: 00 01 02 03 04 11 12 13 14 22 23 24 33 34 44) over the pairs with r <
+    ``radius``, w = (1 − r/radius)², s = dx/rs; count (n,) those pairs; and the pairs'
+    :func:`geometry_print`, in the same pass.
+
+    Each sum runs from +0 in pair order. A pair beyond the radius enters with w = 0
+    (its terms ±0, which leave a sum begun at +0 bit for bit as it is): no branch on the
+    pair. Why a pass of its own, apart from the inverse: the fused loop of moments,
+    Cholesky inverse and condition number took 32.3 ms where the two passes take 22.5
+    (lattice of run_scripts/bench_lsmps_kernels.py, ``--against``, best of 15)."""
+    n = indptr.shape[0] - 1
+    mom = np.zeros((n, 15))
+    count = np.zeros(n, np.int64)
+    inv_radius, inv_rs = 1.0 / radius, 1.0 / rs
+    rb, db = r.view(np.uint64), dx.reshape(dx.size).view(np.uint64)  # 1-D views: the 2-D one indexed 5x slower
+    three, seven = np.uint64(3), np.uint64(7)
+    h = np.uint64(0)
+    for a in range(n):
+        m00 = m01 = m02 = m03 = m04 = m11 = m12 = m13 = m14 = 0.0
+        m22 = m23 = m24 = m33 = m34 = m44 = 0.0
+        nb = 0
+        for s in range(indptr[a], indptr[a + 1]):
+            h += rb[s] + three * db[2 * s] + seven * db[2 * s + 1]
+            inside = r[s] < radius
+            nb += 1 if inside else 0
+            w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], inv_radius, inv_rs)
+            w = w if inside else 0.0
+            a0, a1, a2, a3, a4 = w * p0, w * p1, w * p2, w * p3, w * p4
+            m00 += a0 * p0; m01 += a0 * p1; m02 += a0 * p2; m03 += a0 * p3; m04 += a0 * p4
+            m11 += a1 * p1; m12 += a1 * p2; m13 += a1 * p3; m14 += a1 * p4
+            m22 += a2 * p2; m23 += a2 * p3; m24 += a2 * p4
+            m33 += a3 * p3; m34 += a3 * p4
+            m44 += a4 * p4
+        o = mom[a]
+        o[0], o[1], o[2], o[3], o[4] = m00, m01, m02, m03, m04
+        o[5], o[6], o[7], o[8] = m11, m12, m13, m14
+        o[9], o[10], o[11] = m22, m23, m24
+        o[12], o[13], o[14] = m33, m34, m44
+        count[a] = nb
+    return mom, count, h
+
+
+@njit(cache=True)
+def first_order_inverse(mom):
+    """(n, 3): the first-order rows' inverse of each 2 × 2 block of M_i by its
+    determinant, (myy, −mxy, mxx)/det, 0 where det ≤ 1e-12 mxx myy (lsmps.first_order_rows)."""
+    n = mom.shape[0]
+    first = np.zeros((n, 3))
+    for a in range(n):
+        mxx, mxy, myy = mom[a, 0], mom[a, 1], mom[a, 5]
+        det = mxx * myy - mxy * mxy
+        if det > 1e-12 * max(mxx * myy, 1e-300):
+            d = 1.0 / det
+            first[a, 0], first[a, 1], first[a, 2] = myy * d, -mxy * d, mxx * d
+    return first
+
+
+@njit(cache=True)
 def lsmps_moments(indptr, dx, r, radius, rs, rcond_min, min_count):
     """The fit of every particle of a pair list grouped by i, kept per particle.
 
     indptr (n + 1,): pairs of particle a are indptr[a]:indptr[a+1]; dx (m, 2) = x_j − x_i;
-    r (m,) = |dx|. Only pairs with r < ``radius`` take part (weight (1 − r/radius)²).
+    r (m,) = |dx|. Only pairs with r < ``radius`` take part (weight (1 − r/radius)²;
+    the moments by :func:`pair_moments`).
     Returns (inv (n, 5, 5), status (n,) int8, rcond (n,), count (n,), first (n, 3),
     print): inv M⁻¹ of the chosen fit (the 5 × 5 one for FULL, the 2 × 2 block's in
     inv[:2, :2] for FIRST_ORDER, 0 elsewhere and for NO_FIT); status FULL (5-term
     fit), FIRST_ORDER (2-term fit, second derivatives 0) or NO_FIT (every coefficient
     0); rcond the 1-norm reciprocal condition number of the 5 × 5 M (0 where it is
     singular); count the neighbours within ``radius``; first the first-order rows'
-    inverse of the 2 × 2 block by its determinant, (myy, −mxy, mxx)/det (0 where
-    det ≤ 1e-12 mxx myy), whatever the status (lsmps.first_order_rows); print the
-    pairs' :func:`geometry_print` (all of them: indptr[-1] = m).
+    inverse of the 2 × 2 block (:func:`first_order_inverse`), whatever the status;
+    print the pairs' :func:`geometry_print` (all of them: indptr[-1] = m).
     """
+    moments, count, t = pair_moments(indptr, dx, r, radius, rs)
+    first = first_order_inverse(moments)
     n = indptr.shape[0] - 1
     invs = np.zeros((n, 5, 5))
-    inv_radius, inv_rs = 1.0 / radius, 1.0 / rs
     status = np.empty(n, np.int8)
     rcond = np.zeros(n)
-    count = np.zeros(n, np.int64)
-    first = np.zeros((n, 3))
     mom = np.zeros((5, 5))
     inv = np.zeros((5, 5))
     low, li = np.zeros((5, 5)), np.zeros((5, 5))  # the Cholesky factor's scratch
-    t, c = 0.0, 1.0  # geometry_print, in the same pass
     for a in range(n):
-        # the 15 distinct moments as scalars, each summed from +0 in pair order
-        m00 = m01 = m02 = m03 = m04 = m11 = m12 = m13 = m14 = 0.0
-        m22 = m23 = m24 = m33 = m34 = m44 = 0.0
-        nb = 0
-        for s in range(indptr[a], indptr[a + 1]):
-            t += c * (r[s] + 3.0 * dx[s, 0] + 7.0 * dx[s, 1])
-            c = c + 1.0 if c < 61.0 else 1.0
-            if r[s] < radius:
-                nb += 1
-                w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], inv_radius, inv_rs)
-                a0, a1, a2, a3, a4 = w * p0, w * p1, w * p2, w * p3, w * p4  # (w p_u) p_v, as before
-                m00 += a0 * p0; m01 += a0 * p1; m02 += a0 * p2; m03 += a0 * p3; m04 += a0 * p4
-                m11 += a1 * p1; m12 += a1 * p2; m13 += a1 * p3; m14 += a1 * p4
-                m22 += a2 * p2; m23 += a2 * p3; m24 += a2 * p4
-                m33 += a3 * p3; m34 += a3 * p4
-                m44 += a4 * p4
+        m00, m01, m02, m03, m04 = moments[a, 0], moments[a, 1], moments[a, 2], moments[a, 3], moments[a, 4]
+        m11, m12, m13, m14 = moments[a, 5], moments[a, 6], moments[a, 7], moments[a, 8]
+        m22, m23, m24 = moments[a, 9], moments[a, 10], moments[a, 11]
+        m33, m34, m44 = moments[a, 12], moments[a, 13], moments[a, 14]
         upper = ((m00, m01, m02, m03, m04), (m01, m11, m12, m13, m14), (m02, m12, m22, m23, m24),
                  (m03, m13, m23, m33, m34), (m04, m14, m24, m34, m44))
         for u in range(5):
             for v in range(5):
                 mom[u, v] = upper[u][v]
-        count[a] = nb
-        mxx, mxy, myy = mom[0, 0], mom[0, 1], mom[1, 1]
-        det = mxx * myy - mxy * mxy
-        if det > 1e-12 * max(mxx * myy, 1e-300):
-            d = 1.0 / det
-            first[a, 0], first[a, 1], first[a, 2] = myy * d, -mxy * d, mxx * d
+        nb = count[a]
         order = 0
         if nb >= min_count and _cholesky_inverse5(m00, m01, m02, m03, m04, m11, m12, m13, m14, m22, m23, m24,
                                                   m33, m34, m44, inv):
@@ -360,9 +401,11 @@ def lsmps_laplacian(indptr, dx, r, radius, rs, invs, order, fallback, fallback_w
         ell3 = k2 * (invs[a, 2, 3] + invs[a, 4, 3])
         ell4 = k2 * (invs[a, 2, 4] + invs[a, 4, 4])
         for s in range(indptr[a], indptr[a + 1]):
-            if r[s] < radius:
-                w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], inv_radius, inv_rs)
-                lap[s] = w * (ell0 * p0 + ell1 * p1 + ell2 * p2 + ell3 * p3 + ell4 * p4)
+            # every pair formed, the value kept where r < radius (0 beyond): no branch, so
+            # that the loop can run in vector registers; the kept values are the same numbers
+            w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], inv_radius, inv_rs)
+            v = w * (ell0 * p0 + ell1 * p1 + ell2 * p2 + ell3 * p3 + ell4 * p4)
+            lap[s] = v if r[s] < radius else 0.0
     return lap
 
 
@@ -445,15 +488,18 @@ def first_order_apply(indptr, j, dx, r, radius, rs, first, rows, phi):
 
 @njit(cache=True)
 def geometry_print(dx, r):
-    """A checksum of a pair list's geometry, Σ_s (s mod 61 + 1)(r_s + 3 dx_s,x + 7 dx_s,y)
-    summed in pair order: the same numbers give the same value bit for bit; a moved or
-    reordered pair changes it (lsmps.LeastSquares.fits)."""
-    t = 0.0
-    c = 1.0
+    """A checksum of a pair list's geometry: Σ_s (R_s + 3 X_s + 7 Y_s) mod 2⁶⁴ over the
+    bit patterns R, X, Y of r_s, dx_s,x, dx_s,y (as unsigned 64-bit integers). Integer
+    sums are exact in any order, so :func:`pair_moments` forms the same value inside its
+    reassociated pass; the same numbers give the same print, and a pair moved by any
+    amount changes it (lsmps.LeastSquares.fits; the fit also checks that the pair list
+    and its rows are the ones fitted, so an order-blind sum is enough)."""
+    rb, db = r.view(np.uint64), dx.reshape(dx.size).view(np.uint64)  # 1-D views: the 2-D one indexed 5x slower
+    three, seven = np.uint64(3), np.uint64(7)
+    h = np.uint64(0)
     for s in range(r.shape[0]):
-        t += c * (r[s] + 3.0 * dx[s, 0] + 7.0 * dx[s, 1])
-        c = c + 1.0 if c < 61.0 else 1.0
-    return t
+        h += rb[s] + three * db[2 * s] + seven * db[2 * s + 1]
+    return h
 
 
 @njit(cache=True)
