@@ -226,25 +226,49 @@ def compress_in_place(flag_i, flag_j, i, j, dx, r, w):
     return q
 
 
+# ROW_RUNS. The per-row sums over a pair list keep each row's running sum in a register
+# while its pairs go by and add it to the output when the row changes: summing into
+# out[i[s]] made every pair wait for the previous pair's store (a dependency through
+# memory). For pairs grouped by i (every pair list of the step: module neighbours) a
+# row's sum is formed from +0 in pair order as before and added once to +0, so the
+# results are the same bit for bit; a list that is not grouped still sums right (each
+# run of a row added in turn). Measured on the 1e5 lattice (99 856 particles, in one
+# process, alternated, best of 20): sum_gradient 9.7 -> 6.1 ms at 3.1 l0 (2.9e6 pairs),
+# 7.5 -> 6.2 at 2.1 l0; sum_rows 4.3 -> 1.9 and 2.0 -> 1.4 ms.
 @njit(cache=True)
 def pair_rate(i, j, dx, r, u, n_own):
-    """Σ_j (r_ij⃗·u_ij) / r_ij³ per owned i, u_ij = u_j − u_i (the pair sum of Dn/Dt)."""
+    """Σ_j (r_ij⃗·u_ij) / r_ij³ per owned i, u_ij = u_j − u_i (the pair sum of Dn/Dt).
+    Each row's run summed in a register (ROW_RUNS)."""
     out = np.zeros(n_own)
+    cur, acc = -1, 0.0
     for s in range(i.shape[0]):
         a, b = i[s], j[s]
+        if a != cur:
+            if cur >= 0:
+                out[cur] += acc
+            cur, acc = a, 0.0
         dot = dx[s, 0] * (u[b, 0] - u[a, 0]) + dx[s, 1] * (u[b, 1] - u[a, 1])
-        out[a] += dot / (r[s] * r[s] * r[s])
+        acc += dot / (r[s] * r[s] * r[s])
+    if cur >= 0:
+        out[cur] += acc
     return out
 
 
 @njit(cache=True)
 def pair_divergence(i, j, dx, r, w, u, n_own):
-    """Σ_j (u_ij · r_ij⃗) w_ij / r_ij² per owned i."""
+    """Σ_j (u_ij · r_ij⃗) w_ij / r_ij² per owned i (each row's run in a register: ROW_RUNS)."""
     out = np.zeros(n_own)
+    cur, acc = -1, 0.0
     for s in range(i.shape[0]):
         a, b = i[s], j[s]
+        if a != cur:
+            if cur >= 0:
+                out[cur] += acc
+            cur, acc = a, 0.0
         dot = dx[s, 0] * (u[b, 0] - u[a, 0]) + dx[s, 1] * (u[b, 1] - u[a, 1])
-        out[a] += dot * w[s] / (r[s] * r[s])
+        acc += dot * w[s] / (r[s] * r[s])
+    if cur >= 0:
+        out[cur] += acc
     return out
 
 
@@ -252,25 +276,46 @@ def pair_divergence(i, j, dx, r, w, u, n_own):
 def sum_gradient(i, j, a, b, select, w, r, dx, n_own):
     """Σ_j (a_j − b_i) w_ij r_ij⃗ / r_ij² per owned i, the form of every MPS gradient
     (each variant picks its per-particle a and b), with the pair term kept only where
-    ``select`` holds (``select`` empty: every pair). One pass, no temporaries."""
+    ``select`` holds (``select`` empty: every pair). One pass, no temporaries; each
+    row's run summed in registers (ROW_RUNS)."""
     out = np.zeros((n_own, 2))
     every = select.shape[0] == 0
+    cur, acc0, acc1 = -1, 0.0, 0.0
     for s in range(i.shape[0]):
+        ii = i[s]
+        if ii != cur:
+            if cur >= 0:
+                out[cur, 0] += acc0
+                out[cur, 1] += acc1
+            cur, acc0, acc1 = ii, 0.0, 0.0
         if every or select[s]:
-            c = (a[j[s]] - b[i[s]]) * w[s] / (r[s] * r[s])
-            out[i[s], 0] += c * dx[s, 0]
-            out[i[s], 1] += c * dx[s, 1]
+            c = (a[j[s]] - b[ii]) * w[s] / (r[s] * r[s])
+            acc0 += c * dx[s, 0]
+            acc1 += c * dx[s, 1]
+    if cur >= 0:
+        out[cur, 0] += acc0
+        out[cur, 1] += acc1
     return out
 
 
 @njit(cache=True)
 def laplacian_vector(i, j, coef, phi, n_own):
-    """Σ_j a_ij (φ_j − φ_i) per owned i for a 2-component field φ."""
+    """Σ_j a_ij (φ_j − φ_i) per owned i for a 2-component field φ (each row's run in
+    registers: ROW_RUNS)."""
     out = np.zeros((n_own, 2))
+    cur, acc0, acc1 = -1, 0.0, 0.0
     for s in range(i.shape[0]):
         a, b = i[s], j[s]
-        out[a, 0] += coef[s] * (phi[b, 0] - phi[a, 0])
-        out[a, 1] += coef[s] * (phi[b, 1] - phi[a, 1])
+        if a != cur:
+            if cur >= 0:
+                out[cur, 0] += acc0
+                out[cur, 1] += acc1
+            cur, acc0, acc1 = a, 0.0, 0.0
+        acc0 += coef[s] * (phi[b, 0] - phi[a, 0])
+        acc1 += coef[s] * (phi[b, 1] - phi[a, 1])
+    if cur >= 0:
+        out[cur, 0] += acc0
+        out[cur, 1] += acc1
     return out
 
 
@@ -445,10 +490,18 @@ def inside_boxes(position, flag, lo, hi):
 @njit(cache=True)
 def sum_rows(i, values, n_own):
     """Σ_j values_ij per owned i (np.bincount with weights, without its int64 copy
-    of the int32 indices)."""
+    of the int32 indices); each row's run summed in a register (ROW_RUNS)."""
     out = np.zeros(n_own)
+    cur, acc = -1, 0.0
     for s in range(i.shape[0]):
-        out[i[s]] += values[s]
+        a = i[s]
+        if a != cur:
+            if cur >= 0:
+                out[cur] += acc
+            cur, acc = a, 0.0
+        acc += values[s]
+    if cur >= 0:
+        out[cur] += acc
     return out
 
 
@@ -457,7 +510,8 @@ def pnd_rows(i, r, radius, n_own):
     """Σ_j w(r_ij) per owned i with the weight of eq. 2.18 at its own radius,
     w = radius/r − 1 for r < radius: the pnd at a radius shorter than the pair list's,
     without the weights' array (bit for bit :func:`sum_rows` of those weights: pairs
-    beyond the radius add +0)."""
+    beyond the radius add +0). Summed into memory, not by ROW_RUNS: here the skipped
+    pairs skip a division, and the register form measured slower (7.1 -> 8.4 ms at 3.1 l0)."""
     out = np.zeros(n_own)
     for s in range(i.shape[0]):
         if r[s] < radius:
@@ -467,23 +521,42 @@ def pnd_rows(i, r, radius, n_own):
 
 @njit(cache=True)
 def sum_rows_2(i, values, n_own):
-    """Σ_j values_ij per owned i for (pairs, 2) values."""
+    """Σ_j values_ij per owned i for (pairs, 2) values (each row's run in registers:
+    ROW_RUNS)."""
     out = np.zeros((n_own, 2))
+    cur, acc0, acc1 = -1, 0.0, 0.0
     for s in range(i.shape[0]):
-        out[i[s], 0] += values[s, 0]
-        out[i[s], 1] += values[s, 1]
+        a = i[s]
+        if a != cur:
+            if cur >= 0:
+                out[cur, 0] += acc0
+                out[cur, 1] += acc1
+            cur, acc0, acc1 = a, 0.0, 0.0
+        acc0 += values[s, 0]
+        acc1 += values[s, 1]
+    if cur >= 0:
+        out[cur, 0] += acc0
+        out[cur, 1] += acc1
     return out
 
 
 @njit(cache=True)
 def count_rows(i, j, flag, n_own):
     """Number of pairs per owned i whose j has ``flag[j]`` (all pairs if ``flag`` is
-    empty)."""
+    empty); each row's run counted in a register (ROW_RUNS)."""
     out = np.zeros(n_own, np.int64)
     every = flag.shape[0] == 0
+    cur, acc = -1, 0
     for s in range(i.shape[0]):
+        a = i[s]
+        if a != cur:
+            if cur >= 0:
+                out[cur] += acc
+            cur, acc = a, 0
         if every or flag[j[s]]:
-            out[i[s]] += 1
+            acc += 1
+    if cur >= 0:
+        out[cur] += acc
     return out
 
 
