@@ -329,10 +329,14 @@ def ppe_rows(i, j, coef, n_own, own_rows, row, column, dirichlet, diagonal):
     nrows = own_rows.shape[0]
     first = np.full(n_own, -1, np.int64)  # pair range [first, last) of each owned i
     last = np.zeros(n_own, np.int64)
-    for s in range(i.shape[0]):
-        if first[i[s]] < 0:
-            first[i[s]] = s
-        last[i[s]] = s + 1
+    cur = -1
+    for s in range(i.shape[0]):  # the runs of each row (grouped: one run a row)
+        a = i[s]
+        if a != cur:
+            if first[a] < 0:
+                first[a] = s
+            cur = a
+        last[a] = s + 1
     indptr = np.zeros(nrows + 1, np.int32)
     for q in range(nrows):
         a = own_rows[q]
@@ -351,17 +355,29 @@ def ppe_rows(i, j, coef, n_own, own_rows, row, column, dirichlet, diagonal):
         if first[a] >= 0:
             for s in range(first[a], last[a]):
                 diag += coef[s]
-        cols[at] = row[a]
-        vals[at] = diagonal if dirichlet[a] else diag
-        k = at + 1
+        # The diagonal goes in where its column falls among the off-diagonal ones (in j
+        # order: ascending where the rows of j ascend, as on one rank), so that the sort
+        # below mostly finds the row in order; it moved the diagonal, written first,
+        # across half the row. The same rows bit for bit; measured on the 1e5 lattice jittered
+        # ±0.25 l0, rows numbered in order (one rank), best of 10: 29.8 -> 24.9 ms at 3.1 l0
+        # (2.9e6 pairs), 15.3 -> 13.4 ms at 2.1 l0, with the row runs found as ROW_RUNS does.
+        rd, dv = row[a], (diagonal if dirichlet[a] else diag)
+        k = at
+        placed = False
         if not dirichlet[a] and first[a] >= 0:
             for s in range(first[a], last[a]):
                 c = column[j[s]]
                 if c >= 0:
+                    if not placed and c > rd:
+                        cols[k], vals[k] = rd, dv
+                        k += 1
+                        placed = True
                     cols[k] = c
                     vals[k] = -coef[s]
                     k += 1
-        # insertion sort of the row by column (rows hold ~13 entries, nearly sorted)
+        if not placed:
+            cols[k], vals[k] = rd, dv
+        # insertion sort of the row by column (columns are distinct; nearly sorted)
         for p in range(at + 1, indptr[q + 1]):
             c, v = cols[p], vals[p]
             t = p - 1
