@@ -14,7 +14,7 @@ checkouts can be compared bit for bit (``--compare A.npz B.npz``).
 
 ``--against COMMIT``: mps_petsc/lsmps_kernels.py of COMMIT (``git show``, compiled
 without numba's cache) and of this checkout, called on the same arrays in turn in one
-process, best of ``--rounds`` of each: the fit's moments and inverse, two fields'
+process (which goes first flips every round), best of ``--rounds`` of each: the fit's moments and inverse, two fields'
 gradients, the Laplacian rows. Both sides then share the machine's state at every
 instant, which two processes run one after the other do not (the machine's speed moves
 by tens of per cent within a minute).
@@ -75,8 +75,10 @@ def against(commit: str, rounds: int, pairs, phi2) -> None:
             "laplacian": lambda k=k, inv=inv, order=order: k.lsmps_laplacian(indptr, dx, r, re, L0, inv, order,
                                                                              np.zeros(0), np.zeros(0), 0.0)}
     best = {s: {p: np.inf for p in calls} for s, calls in sides.items()}
-    for _ in range(rounds):
-        for side, calls in sides.items():
+    for k in range(rounds):
+        # the order flipped every round, so that neither side always runs in the other's
+        # wake: identical kernels on the two sides measured up to 35 % apart
+        for side, calls in (list(sides.items()) if k % 2 == 0 else list(sides.items())[::-1]):
             for p, call in calls.items():
                 t0 = time.perf_counter()
                 call()
