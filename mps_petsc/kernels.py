@@ -232,9 +232,12 @@ def compress_in_place(flag_i, flag_j, i, j, dx, r, w):
 # memory). For pairs grouped by i (every pair list of the step: module neighbours) a
 # row's sum is formed from +0 in pair order as before and added once to +0, so the
 # results are the same bit for bit; a list that is not grouped still sums right (each
-# run of a row added in turn). Measured on the 1e5 lattice (99 856 particles, in one
-# process, alternated, best of 20): sum_gradient 9.7 -> 6.1 ms at 3.1 l0 (2.9e6 pairs),
-# 7.5 -> 6.2 at 2.1 l0; sum_rows 4.3 -> 1.9 and 2.0 -> 1.4 ms.
+# run of a row added in turn). Measured on the 1e5 lattice jittered ±0.25 l0 (in one
+# process, old and new alternated, best of 10), ms at 3.1 l0 (2.9e6 pairs): pair_rate
+# 8.3 -> 5.7, pair_divergence 8.8 -> 6.4, sum_gradient 9.7 -> 6.2, laplacian_vector
+# 7.6 -> 4.4, sum_rows 4.4 -> 1.9, sum_rows_2 7.0 -> 2.5, count_rows 16.9 -> 3.1; about
+# 20 % less at 2.1 l0. In the original scheme's step the gain is under its rounds' spread
+# (docs/results/performance.md, fourth sitting of 25 December).
 @njit(cache=True)
 def pair_rate(i, j, dx, r, u, n_own):
     """Σ_j (r_ij⃗·u_ij) / r_ij³ per owned i, u_ij = u_j − u_i (the pair sum of Dn/Dt).
@@ -359,8 +362,9 @@ def ppe_rows(i, j, coef, n_own, own_rows, row, column, dirichlet, diagonal):
         # order: ascending where the rows of j ascend, as on one rank), so that the sort
         # below mostly finds the row in order; it moved the diagonal, written first,
         # across half the row. The same rows bit for bit; measured on the 1e5 lattice jittered
-        # ±0.25 l0, rows numbered in order (one rank), best of 10: 29.8 -> 24.9 ms at 3.1 l0
-        # (2.9e6 pairs), 15.3 -> 13.4 ms at 2.1 l0, with the row runs found as ROW_RUNS does.
+        # ±0.25 l0, rows numbered in order (one rank), old and new alternated with the order
+        # flipped, best of 16: 29.7 -> 25.5 ms at 3.1 l0 (2.9e6 pairs), 15.1 -> 13.3 at 2.1 l0,
+        # with the row runs found as ROW_RUNS does.
         rd, dv = row[a], (diagonal if dirichlet[a] else diag)
         k = at
         placed = False

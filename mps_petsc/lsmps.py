@@ -305,8 +305,8 @@ def first_order_rows(pairs: Pairs, l0: float, radius: float | None = None) -> np
     the 5-term fit is ill-conditioned). Used by ``scheme.surface_gradient: first_order``
     (mps_petsc.timestep: the pressure gradient in the band of a free surface)."""
     radius = RADIUS_RATIO * l0 if radius is None else float(radius)
-    # M1_i from the fit's own moment pass (its sums are reassociated: lsmps_kernels.pair_moments),
-    # so that these rows are the compiled first-order gradient's bit for bit
+    # M1_i from the fit's own moment pass (lsmps_kernels.pair_moments), so that these rows
+    # are the compiled first-order gradient's bit for bit by construction
     dx, r = _contiguous(pairs.dx), _contiguous(pairs.r)
     first = kern.first_order_inverse(kern.pair_moments(row_offsets(pairs), dx, r, radius, l0)[0])
     # the reciprocals as the compiled fit forms them (lsmps_kernels._weight_basis): the same numbers

@@ -248,8 +248,8 @@ def pair_moments(indptr, dx, r, radius, rs):
     Each sum runs from +0 in pair order. A pair beyond the radius enters with w = 0
     (its terms ±0, which leave a sum begun at +0 bit for bit as it is): no branch on the
     pair. Why a pass of its own, apart from the inverse: the fused loop of moments,
-    Cholesky inverse and condition number took 32.3 ms where the two passes take 22.5
-    (lattice of run_scripts/bench_lsmps_kernels.py, ``--against``, best of 15)."""
+    Cholesky inverse and condition number took 34.1 ms where the two passes take 22.7
+    (``python run_scripts/bench_lsmps_kernels.py --against 902843f --rounds 20``)."""
     n = indptr.shape[0] - 1
     mom = np.zeros((n, 15))
     count = np.zeros(n, np.int64)
@@ -401,8 +401,8 @@ def lsmps_laplacian(indptr, dx, r, radius, rs, invs, order, fallback, fallback_w
         ell3 = k2 * (invs[a, 2, 3] + invs[a, 4, 3])
         ell4 = k2 * (invs[a, 2, 4] + invs[a, 4, 4])
         for s in range(indptr[a], indptr[a + 1]):
-            # every pair formed, the value kept where r < radius (0 beyond): no branch, so
-            # that the loop can run in vector registers; the kept values are the same numbers
+            # every pair formed, the value kept where r < radius (0 beyond): no branch on the
+            # pair, the same numbers (12.1 -> 10.1 ms, bench_lsmps_kernels --against 902843f)
             w, p0, p1, p2, p3, p4 = _weight_basis(dx[s, 0], dx[s, 1], r[s], inv_radius, inv_rs)
             v = w * (ell0 * p0 + ell1 * p1 + ell2 * p2 + ell3 * p3 + ell4 * p4)
             lap[s] = v if r[s] < radius else 0.0
@@ -490,10 +490,12 @@ def first_order_apply(indptr, j, dx, r, radius, rs, first, rows, phi):
 def geometry_print(dx, r):
     """A checksum of a pair list's geometry: Σ_s (R_s + 3 X_s + 7 Y_s) mod 2⁶⁴ over the
     bit patterns R, X, Y of r_s, dx_s,x, dx_s,y (as unsigned 64-bit integers). Integer
-    sums are exact in any order, so :func:`pair_moments` forms the same value inside its
-    reassociated pass; the same numbers give the same print, and a pair moved by any
-    amount changes it (lsmps.LeastSquares.fits; the fit also checks that the pair list
-    and its rows are the ones fitted, so an order-blind sum is enough)."""
+    sums are exact in any order, so :func:`pair_moments` forms the same value in its own
+    pass, however a compiler orders the sum; the same numbers give the same print, and a
+    moved pair changes it unless its bit patterns' changes cancel exactly
+    (lsmps.LeastSquares.fits; the fit also checks that the pair list and its rows are the
+    ones fitted, so an order-blind sum is enough). As a pass of its own 2.4 ms at 2.9e6
+    pairs, where the float form Σ_s (s mod 61 + 1)(r_s + 3 dx_s,x + 7 dx_s,y) took 6.8."""
     rb, db = r.view(np.uint64), dx.reshape(dx.size).view(np.uint64)  # 1-D views: the 2-D one indexed 5x slower
     three, seven = np.uint64(3), np.uint64(7)
     h = np.uint64(0)
